@@ -1,0 +1,204 @@
+"""The `umis` command line: one entry point, one subcommand per job.
+
+Exit codes: 0 success, 2 bad input (arguments, description file), 3 no solution (a pose out
+of reach or outside the joint limits).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from .model import (DescriptionError, KinematicsError, inverse_kinematics, load_model,
+                    pose_from_xyz_euler, pose_to_xyz_euler, tool_pose)
+from .model.urdf import write_urdf, urdf_string
+
+EXIT_BAD_INPUT = 2
+EXIT_NO_SOLUTION = 3
+
+# Seed 001 section 3.4 and tables 8.1 / 10.1: the reference pose and its joints.
+REFERENCE_POSE = (-0.5890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140)   # (3.90)
+REFERENCE_JOINTS = (2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645)   # (3.91)
+REFERENCE_END_POSE = (-0.7890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140)   # table 8.1
+REFERENCE_END_JOINTS = (3.0355, 1.6388, -0.6859, -0.1032, 2.4934, 1.6193)  # table 10.1
+
+
+class CliError(Exception):
+    def __init__(self, message: str, code: int = EXIT_BAD_INPUT):
+        self.code = code
+        super().__init__(message)
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'not a finite number: {text!r}')
+    return value
+
+
+def _add_common(p: argparse.ArgumentParser):
+    p.add_argument('--config', default=None,
+                   help='robot description YAML (default: the shipped config/umis.yaml)')
+    p.add_argument('--json', action='store_true', help='print JSON for scripting')
+
+
+def _pose_dict(pose) -> dict:
+    return dict(pose._asdict())
+
+
+def cmd_fk(args) -> int:
+    model = load_model(args.config)
+    q = np.array(args.q)
+    if args.degrees:
+        q = np.radians(q)
+    if len(q) != model.dof:
+        raise CliError(f'fk: expected {model.dof} joint values, got {len(q)}')
+    pose = pose_to_xyz_euler(tool_pose(model, q))
+    if args.json:
+        print(json.dumps({'joints': q.tolist(), 'tool_pose': _pose_dict(pose)}))
+    else:
+        print('tool point (m):   x = {:.6f}  y = {:.6f}  z = {:.6f}'.format(*pose[:3]))
+        print('Euler X-Y-Z (rad): phi = {:.6f}  theta = {:.6f}  psi = {:.6f}'.format(*pose[3:]))
+    return 0
+
+
+def _solution_dict(model, s) -> dict:
+    return {'joints': s.q.tolist(), 'within_limits': s.within_limits,
+            'violated_joints': list(s.violated_joints), 'arm_singular': s.arm_singular,
+            'wrist_singular': s.wrist_singular, 'det_j11': s.arm_measure,
+            'det_j22': s.wrist_measure, 'position_error': s.position_error,
+            'orientation_error': s.orientation_error}
+
+
+def cmd_ik(args) -> int:
+    model = load_model(args.config)
+    x, y, z, phi, theta, psi = args.pose
+    if args.degrees:
+        phi, theta, psi = np.radians([phi, theta, psi])
+    solutions = inverse_kinematics(model, pose_from_xyz_euler(x, y, z, phi, theta, psi))
+    if args.json:
+        print(json.dumps({'pose': dict(x=x, y=y, z=z, phi=phi, theta=theta, psi=psi),
+                          'solutions': [_solution_dict(model, s) for s in solutions]}))
+    else:
+        print(f'{len(solutions)} solution(s), inside the limits first (rad):')
+        for k, s in enumerate(solutions, 1):
+            flags = 'inside ' if s.within_limits else 'OUTSIDE'
+            notes = []
+            if s.violated_joints:
+                notes.append('limits: ' + ', '.join(s.violated_joints))
+            if s.wrist_singular:
+                notes.append('wrist singular')
+            if s.arm_singular:
+                notes.append('arm singular')
+            print(f'  {k}. [{", ".join(f"{v:8.4f}" for v in s.q)}]  {flags}  '
+                  + '; '.join(notes))
+    return 0
+
+
+def cmd_urdf(args) -> int:
+    model = load_model(args.config)
+    if args.output == '-':
+        sys.stdout.write(urdf_string(model.description, args.payload))
+        return 0
+    path = write_urdf(model.description, args.output, args.payload)
+    if args.json:
+        print(json.dumps({'urdf': str(path)}))
+    else:
+        print(f'wrote {path}')
+    return 0
+
+
+def reference_report(model) -> dict:
+    """The model's answers for the seed's reference pose (section 3.4, tables 8.1, 10.1)."""
+    fk = pose_to_xyz_euler(tool_pose(model, REFERENCE_JOINTS))
+    fk_end = pose_to_xyz_euler(tool_pose(model, REFERENCE_END_JOINTS))
+    solutions = inverse_kinematics(model, pose_from_xyz_euler(*REFERENCE_POSE))
+    best = min(solutions, key=lambda s: float(np.max(np.abs(s.q - REFERENCE_JOINTS))))
+    return {
+        'fk_of_3_91': {'ours': _pose_dict(fk), 'seed_3_90': dict(zip(fk._fields, REFERENCE_POSE))},
+        'fk_of_table_10_1': {'ours': _pose_dict(fk_end),
+                             'seed_table_8_1': dict(zip(fk._fields, REFERENCE_END_POSE))},
+        'ik_of_3_90': {'solutions': [_solution_dict(model, s) for s in solutions],
+                       'seed_3_91': list(REFERENCE_JOINTS),
+                       'closest_to_seed': best.q.tolist(),
+                       'max_difference_to_seed': float(np.max(np.abs(best.q - REFERENCE_JOINTS)))},
+    }
+
+
+def cmd_demo(args) -> int:
+    model = load_model(args.config)
+    report = reference_report(model)
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    names = ('x', 'y', 'z', 'phi', 'theta', 'psi')
+    print(f'UMIS model ({model.description.source}): the seed\'s reference pose, section 3.4')
+    for title, key, seed_key in (('FK of joints (3.91)', 'fk_of_3_91', 'seed_3_90'),
+                                 ('FK of end joints (table 10.1)', 'fk_of_table_10_1',
+                                  'seed_table_8_1')):
+        print(f'\n{title}          ours       seed')
+        for n in names:
+            print(f'  {n:>5} {report[key]["ours"][n]:+10.4f} {report[key][seed_key][n]:+10.4f}')
+    ik = report['ik_of_3_90']
+    print(f'\nIK of pose (3.90): {len(ik["solutions"])} solutions (inside limits first)')
+    for s in ik['solutions']:
+        mark = 'inside ' if s['within_limits'] else 'outside'
+        print('  [' + ', '.join(f'{v:+.4f}' for v in s['joints']) + f']  {mark}')
+    print('  seed (3.91): [' + ', '.join(f'{v:+.4f}' for v in ik['seed_3_91']) + ']'
+          f'  max difference {ik["max_difference_to_seed"]:.1e} rad')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='umis', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    p = sub.add_parser('fk', help='tool pose (XYZ and the seed\'s Euler X-Y-Z) of joint values')
+    p.add_argument('q', nargs='+', type=_finite_float, metavar='Q', help='joint values (rad)')
+    p.add_argument('--degrees', action='store_true', help='joint values in degrees')
+    _add_common(p)
+    p.set_defaults(func=cmd_fk)
+
+    p = sub.add_parser('ik', help='every inverse-kinematics solution of a tool pose')
+    p.add_argument('pose', nargs=6, type=_finite_float, metavar='X Y Z PHI THETA PSI',
+                   help='position (m) and Euler X-Y-Z angles (rad)')
+    p.add_argument('--degrees', action='store_true', help='angles in degrees')
+    _add_common(p)
+    p.set_defaults(func=cmd_ik)
+
+    p = sub.add_parser('urdf', help='write the URDF generated from the description')
+    p.add_argument('-o', '--output', default='umis.urdf', help="output file, '-' for stdout")
+    p.add_argument('--payload', type=_finite_float, default=0.0, help='payload at the tool (kg)')
+    _add_common(p)
+    p.set_defaults(func=cmd_urdf)
+
+    p = sub.add_parser('demo', help="the main job: the model's answers for the reference pose")
+    _add_common(p)
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CliError as exc:
+        print(f'umis {args.command}: error: {exc}', file=sys.stderr)
+        return exc.code
+    except KinematicsError as exc:
+        print(f'umis {args.command}: no solution: {exc}', file=sys.stderr)
+        return EXIT_NO_SOLUTION
+    except (DescriptionError, ValueError, OSError) as exc:
+        print(f'umis {args.command}: error: {exc}', file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,417 @@
+"""The robot description: loading and validating the robot's YAML file.
+
+Everything the model, the URDF generator, the plant and the boards know about a robot comes
+from one :class:`RobotDescription`, loaded by :func:`load_description`. Loading validates the
+whole file at once and raises :class:`DescriptionError` naming the file and the key.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import yaml
+
+from .errors import DescriptionError
+
+__all__ = [
+    'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
+    'SingularityThresholds', 'RobotDescription', 'load_description', 'parse_description',
+    'default_description_path',
+]
+
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class DH:
+    """Standard DH row: Rz(theta) Tz(d) Tx(a) Rx(alpha), eq. (3.5); theta is the joint variable."""
+    alpha: float
+    a: float
+    d: float
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Mechanical limits (rad) and drive limits. DH angle = mechanical angle + dh_offset."""
+    min: float
+    max: float
+    dh_offset: float
+    velocity: float
+    effort: float
+    effort_peak: float
+    effort_continuous: float
+
+    @property
+    def dh_min(self) -> float:
+        """Lower limit in the DH convention (rad)."""
+        return self.min + self.dh_offset
+
+    @property
+    def dh_max(self) -> float:
+        """Upper limit in the DH convention (rad)."""
+        return self.max + self.dh_offset
+
+
+@dataclass(frozen=True)
+class Motor:
+    max_torque: float
+    max_speed: float
+    torque_constant: float
+    resistance: float
+    inductance: float
+    pole_pairs: int
+
+
+@dataclass(frozen=True)
+class Drive:
+    ratio: float
+    reducer: str
+    brake: bool
+    encoder_counts_per_rev: int
+    motor: Optional[Motor]
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Harmonic-drive friction (5.17-5.22), output side: N*m and N*m*s/rad."""
+    coulomb_positive: float
+    coulomb_negative: float
+    viscous_positive: float
+    viscous_negative: float
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    dh: DH
+    limits: JointLimits
+    drive: Drive
+    friction: Friction
+
+
+@dataclass(frozen=True)
+class Link:
+    """Mass (kg), centre of mass (m) and inertia about it (kg*m^2), in DH frame i."""
+    name: str
+    mass: float
+    center_of_mass: tuple
+    inertia: tuple
+
+
+@dataclass(frozen=True)
+class Tool:
+    """Tool point relative to the flange (last DH frame): translation (m), roll-pitch-yaw (rad)."""
+    name: str
+    xyz: tuple
+    rpy: tuple
+
+
+@dataclass(frozen=True)
+class Payload:
+    max_continuous: float
+    max_peak: float
+
+
+@dataclass(frozen=True)
+class SingularityThresholds:
+    arm_det_min: float
+    wrist_det_min: float
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    name: str
+    description: str
+    gravity: tuple
+    joints: tuple
+    links: tuple
+    tool: Tool
+    payload: Payload
+    singularity: SingularityThresholds
+    assumptions: dict
+    source: str
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> list:
+        return [j.name for j in self.joints]
+
+    def dh_lower_limits(self) -> np.ndarray:
+        """Joint lower limits in the DH convention (rad)."""
+        return np.array([j.limits.dh_min for j in self.joints])
+
+    def dh_upper_limits(self) -> np.ndarray:
+        """Joint upper limits in the DH convention (rad)."""
+        return np.array([j.limits.dh_max for j in self.joints])
+
+    def effort_limits(self) -> np.ndarray:
+        """Saturation torque per axis (N*m): max during a manoeuvre."""
+        return np.array([j.limits.effort for j in self.joints])
+
+    def velocity_limits(self) -> np.ndarray:
+        return np.array([j.limits.velocity for j in self.joints])
+
+
+def default_description_path() -> Path:
+    """The UMIS description shipped with the package (``config/umis.yaml``)."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2] / 'config' / 'umis.yaml']
+    try:  # installed with colcon or pip: <prefix>/share/umis/config/umis.yaml
+        import sys
+        candidates.append(Path(sys.prefix) / 'share' / 'umis' / 'config' / 'umis.yaml')
+    except Exception:  # pragma: no cover
+        pass
+    for path in candidates:
+        if path.is_file():
+            return path
+    return candidates[0]
+
+
+def load_description(path=None) -> RobotDescription:
+    """Load and validate a robot description file. ``None`` loads the shipped UMIS file."""
+    path = Path(path) if path is not None else default_description_path()
+    source = str(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as exc:
+        raise DescriptionError(source, '<file>', f'cannot be read: {exc.strerror}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise DescriptionError(source, '<file>', f'is not valid YAML: {exc}') from None
+    return parse_description(data, source)
+
+
+# --- validation --------------------------------------------------------------------------
+
+class _Reader:
+    """Takes typed values out of nested mappings, raising errors that name the key path."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, message: str):
+        raise DescriptionError(self.source, key, message)
+
+    def mapping(self, value: Any, key: str, required: set, optional: set = frozenset()) -> dict:
+        if not isinstance(value, dict):
+            self.fail(key, f'must be a mapping, got {type(value).__name__}')
+        for name in sorted(required):
+            if name not in value:
+                self.fail(_join(key, name), 'missing')
+        unknown = sorted(set(value) - set(required) - set(optional))
+        if unknown:
+            self.fail(_join(key, str(unknown[0])),
+                      f'unknown key (allowed: {", ".join(sorted(set(required) | set(optional)))})')
+        return value
+
+    def number(self, value: Any, key: str, *, positive=False, non_negative=False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f'must be a number, got {value!r}')
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(key, f'must be finite, got {value!r}')
+        if positive and value <= 0.0:
+            self.fail(key, f'must be positive, got {value!r}')
+        if non_negative and value < 0.0:
+            self.fail(key, f'must not be negative, got {value!r}')
+        return value
+
+    def integer(self, value: Any, key: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            self.fail(key, f'must be a positive integer, got {value!r}')
+        return value
+
+    def string(self, value: Any, key: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            self.fail(key, f'must be a non-empty string, got {value!r}')
+        return value
+
+    def boolean(self, value: Any, key: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(key, f'must be true or false, got {value!r}')
+        return value
+
+    def vector(self, value: Any, key: str, length: int = 3) -> tuple:
+        if not isinstance(value, (list, tuple)) or len(value) != length:
+            self.fail(key, f'must be a list of {length} numbers, got {value!r}')
+        return tuple(self.number(v, f'{key}[{i}]') for i, v in enumerate(value))
+
+    def matrix3(self, value: Any, key: str) -> tuple:
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            self.fail(key, f'must be a 3x3 matrix (3 rows of 3 numbers), got {value!r}')
+        return tuple(self.vector(row, f'{key}[{i}]') for i, row in enumerate(value))
+
+
+def _join(key: str, name: str) -> str:
+    return f'{key}.{name}' if key else name
+
+
+def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
+    """Validate already-parsed YAML data and build the description."""
+    r = _Reader(source)
+    top = r.mapping(data, '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
+                               'singularity'},
+                    {'description', 'payload', 'assumptions'})
+    if top['schema_version'] != SCHEMA_VERSION:
+        r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
+    name = r.string(top['name'], 'name')
+    description = top.get('description', '')
+    if not isinstance(description, str):
+        r.fail('description', 'must be a string')
+    gravity = r.vector(top['gravity'], 'gravity')
+
+    joints_raw = top['joints']
+    if not isinstance(joints_raw, list) or not joints_raw:
+        r.fail('joints', 'must be a non-empty list')
+    joints = tuple(_parse_joint(r, j, f'joints[{i}]') for i, j in enumerate(joints_raw))
+    _check_unique(r, 'joints', [j.name for j in joints])
+
+    links_raw = top['links']
+    if not isinstance(links_raw, list):
+        r.fail('links', 'must be a list')
+    if len(links_raw) != len(joints):
+        r.fail('links', f'must have one link per joint ({len(joints)}), got {len(links_raw)}')
+    links = tuple(_parse_link(r, l, f'links[{i}]') for i, l in enumerate(links_raw))
+    _check_unique(r, 'links', [l.name for l in links])
+
+    t = r.mapping(top['tool'], 'tool', {'name', 'xyz', 'rpy'})
+    tool = Tool(r.string(t['name'], 'tool.name'), r.vector(t['xyz'], 'tool.xyz'),
+                r.vector(t['rpy'], 'tool.rpy'))
+    if tool.name in {l.name for l in links} or tool.name == 'base_link':
+        r.fail('tool.name', f'{tool.name!r} is already a link name')
+
+    if 'payload' in top:
+        p = r.mapping(top['payload'], 'payload', {'max_continuous', 'max_peak'})
+        payload = Payload(r.number(p['max_continuous'], 'payload.max_continuous', non_negative=True),
+                          r.number(p['max_peak'], 'payload.max_peak', non_negative=True))
+        if payload.max_peak < payload.max_continuous:
+            r.fail('payload.max_peak', 'must not be below payload.max_continuous')
+    else:
+        payload = Payload(0.0, 0.0)
+
+    s = r.mapping(top['singularity'], 'singularity', {'arm_det_min', 'wrist_det_min'})
+    singularity = SingularityThresholds(
+        r.number(s['arm_det_min'], 'singularity.arm_det_min', positive=True),
+        r.number(s['wrist_det_min'], 'singularity.wrist_det_min', positive=True))
+
+    assumptions = top.get('assumptions', {}) or {}
+    if not isinstance(assumptions, dict):
+        r.fail('assumptions', 'must be a mapping of key path -> reason')
+    for key_path, reason in assumptions.items():
+        if not isinstance(reason, str) or not reason.strip():
+            r.fail(f'assumptions.{key_path}', 'must give the reason as text')
+        if not _path_exists(top, str(key_path)):
+            r.fail(f'assumptions.{key_path}', 'names a key that is not in the file')
+
+    return RobotDescription(name=name, description=description, gravity=gravity,
+                            joints=joints, links=links, tool=tool, payload=payload,
+                            singularity=singularity, assumptions=dict(assumptions),
+                            source=source)
+
+
+def _check_unique(r: _Reader, key: str, names: list):
+    seen = set()
+    for i, n in enumerate(names):
+        if n in seen:
+            r.fail(f'{key}[{i}].name', f'duplicate name {n!r}')
+        seen.add(n)
+
+
+def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
+    j = r.mapping(raw, key, {'name', 'dh', 'limits', 'drive', 'friction'})
+    name = r.string(j['name'], f'{key}.name')
+    dh_raw = r.mapping(j['dh'], f'{key}.dh', {'alpha', 'a', 'd'})
+    dh = DH(**{k: r.number(dh_raw[k], f'{key}.dh.{k}') for k in ('alpha', 'a', 'd')})
+
+    lk = f'{key}.limits'
+    lim = r.mapping(j['limits'], lk, {'min', 'max', 'dh_offset', 'velocity', 'effort',
+                                      'effort_peak', 'effort_continuous'})
+    limits = JointLimits(
+        min=r.number(lim['min'], f'{lk}.min'), max=r.number(lim['max'], f'{lk}.max'),
+        dh_offset=r.number(lim['dh_offset'], f'{lk}.dh_offset'),
+        velocity=r.number(lim['velocity'], f'{lk}.velocity', positive=True),
+        effort=r.number(lim['effort'], f'{lk}.effort', positive=True),
+        effort_peak=r.number(lim['effort_peak'], f'{lk}.effort_peak', positive=True),
+        effort_continuous=r.number(lim['effort_continuous'], f'{lk}.effort_continuous',
+                                   positive=True))
+    if limits.min >= limits.max:
+        r.fail(f'{lk}.min', f'must be below max ({limits.min!r} >= {limits.max!r})')
+    if not limits.effort_continuous <= limits.effort <= limits.effort_peak:
+        r.fail(f'{lk}.effort', 'must satisfy effort_continuous <= effort <= effort_peak')
+
+    dk = f'{key}.drive'
+    d = r.mapping(j['drive'], dk, {'ratio', 'reducer', 'brake', 'encoder_counts_per_rev'},
+                  {'motor'})
+    motor = None
+    if d.get('motor') is not None:
+        mk = f'{dk}.motor'
+        m = r.mapping(d['motor'], mk, {'max_torque', 'max_speed', 'torque_constant',
+                                       'resistance', 'inductance', 'pole_pairs'})
+        motor = Motor(**{k: r.number(m[k], f'{mk}.{k}', positive=True)
+                         for k in ('max_torque', 'max_speed', 'torque_constant',
+                                   'resistance', 'inductance')},
+                      pole_pairs=r.integer(m['pole_pairs'], f'{mk}.pole_pairs'))
+    drive = Drive(ratio=r.number(d['ratio'], f'{dk}.ratio', positive=True),
+                  reducer=r.string(d['reducer'], f'{dk}.reducer'),
+                  brake=r.boolean(d['brake'], f'{dk}.brake'),
+                  encoder_counts_per_rev=r.integer(d['encoder_counts_per_rev'],
+                                                   f'{dk}.encoder_counts_per_rev'),
+                  motor=motor)
+
+    fk = f'{key}.friction'
+    names = ('coulomb_positive', 'coulomb_negative', 'viscous_positive', 'viscous_negative')
+    f = r.mapping(j['friction'], fk, set(names))
+    friction = Friction(**{k: r.number(f[k], f'{fk}.{k}', non_negative=True) for k in names})
+    return Joint(name, dh, limits, drive, friction)
+
+
+def _parse_link(r: _Reader, raw: Any, key: str) -> Link:
+    l = r.mapping(raw, key, {'name', 'mass', 'center_of_mass', 'inertia'})
+    name = r.string(l['name'], f'{key}.name')
+    mass = r.number(l['mass'], f'{key}.mass', positive=True)
+    com = r.vector(l['center_of_mass'], f'{key}.center_of_mass')
+    inertia = r.matrix3(l['inertia'], f'{key}.inertia')
+    _check_inertia(r, np.array(inertia), f'{key}.inertia')
+    return Link(name, mass, com, inertia)
+
+
+def _check_inertia(r: _Reader, inertia: np.ndarray, key: str):
+    scale = max(float(np.abs(inertia).max()), 1e-300)
+    if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12 * scale):
+        r.fail(key, 'must be symmetric')
+    principal = np.linalg.eigvalsh(inertia)
+    if principal[0] <= 0.0:
+        r.fail(key, f'must be positive definite (principal moments {principal.tolist()})')
+    a, b, c = principal
+    if a + b < c * (1.0 - 1e-12):
+        r.fail(key, f'violates the triangle inequality: principal moments {a:.6g} + {b:.6g} '
+                    f'< {c:.6g}')
+
+
+def _path_exists(data: Any, key_path: str) -> bool:
+    """True if a dotted path exists; list items are addressed by name, index or '*'."""
+    nodes = [data]
+    for part in key_path.split('.'):
+        nxt = []
+        for node in nodes:
+            if isinstance(node, dict) and part in node:
+                nxt.append(node[part])
+            elif isinstance(node, list):
+                if part == '*':
+                    nxt.extend(node)
+                elif part.isdigit() and int(part) < len(node):
+                    nxt.append(node[int(part)])
+                else:
+                    nxt.extend(item for item in node
+                               if isinstance(item, dict) and item.get('name') == part)
+        if not nxt:
+            return False
+        nodes = nxt
+    return True

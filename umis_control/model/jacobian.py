@@ -1,0 +1,99 @@
+"""Differential kinematics (001 chapter 4, eq. 6.8): Jacobian, Jdot*qd, joint rates.
+
+The Jacobian is the geometric one, in the base frame, of a point fixed to the last link
+(the tool point by default): rows [v; omega] -- a linear velocity and an angular velocity,
+not the derivative of the Euler angles.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _kernels
+from .errors import SingularityError
+from .kinematics import forward_kinematics
+from .robot import RobotModel, check_joint_vector
+
+__all__ = ['geometric_jacobian', 'jacobian_dot_qd', 'SingularityMeasures',
+           'singularity_measures', 'check_singularity', 'joint_rates_from_twist',
+           'joint_accelerations_from_twist']
+
+
+def _point(model: RobotModel, frames: np.ndarray, point: str) -> np.ndarray:
+    if point == 'tool':
+        return frames[-1, :3, 3]
+    if point == 'flange':
+        return frames[model.dof, :3, 3]
+    raise ValueError(f"point: expected 'tool' or 'flange', got {point!r}")
+
+
+def geometric_jacobian(model: RobotModel, q, point: str = 'tool') -> np.ndarray:
+    """J(q), 6 x dof, base frame: [v; w] = J qd (4.7), (4.14)."""
+    frames = forward_kinematics(model, q)
+    return _kernels.point_jacobian(frames, np.ascontiguousarray(_point(model, frames, point)))
+
+
+def jacobian_dot_qd(model: RobotModel, q, qd, point: str = 'tool') -> np.ndarray:
+    """Jdot(q, qd) qd (6,): the point's [a; wd] when qdd = 0 and gravity is off."""
+    qd = check_joint_vector(model, qd, 'qd')
+    frames = forward_kinematics(model, q)
+    return _kernels.point_bias_acceleration(
+        frames, np.ascontiguousarray(_point(model, frames, point)), qd)
+
+
+class SingularityMeasures(NamedTuple):
+    """det J11 (m^3) at the wrist centre, eq. (4.22), (4.34), and det J22 = det[z4 z5 z6] (4.23)."""
+    arm: float
+    wrist: float
+
+
+def singularity_measures(model: RobotModel, q) -> SingularityMeasures:
+    """The seed's decomposition det J = det J11 det J22 (4.21) of a decoupled arm."""
+    model.require_decoupled('singularity_measures')
+    frames = forward_kinematics(model, q)
+    w = frames[4, :3, 3]
+    j11 = np.column_stack([np.cross(frames[i, :3, 2], w - frames[i, :3, 3]) for i in range(3)])
+    j22 = np.column_stack([frames[i, :3, 2] for i in range(3, 6)])
+    return SingularityMeasures(float(np.linalg.det(j11)), float(np.linalg.det(j22)))
+
+
+def check_singularity(model: RobotModel, q) -> SingularityMeasures:
+    """Raise SingularityError if q is within the description's margins of a singularity."""
+    m = singularity_measures(model, q)
+    limits = model.description.singularity
+    if abs(m.wrist) < limits.wrist_det_min:
+        raise SingularityError(
+            f'wrist singularity (eq. 4.33): |det J22| = {abs(m.wrist):.3g} < '
+            f'{limits.wrist_det_min:g} (axes 4 and 6 nearly aligned)', 'wrist', m.wrist)
+    if abs(m.arm) < limits.arm_det_min:
+        raise SingularityError(
+            f'shoulder/elbow singularity (eq. 4.34): |det J11| = {abs(m.arm):.3g} m^3 < '
+            f'{limits.arm_det_min:g} m^3', 'arm', m.arm)
+    return m
+
+
+def _twist(values, what: str) -> np.ndarray:
+    x = np.asarray(values, dtype=float)
+    if x.shape != (6,):
+        raise ValueError(f'{what}: expected 6 values [vx vy vz wx wy wz], got shape {x.shape}')
+    if not np.isfinite(x).all():
+        names = ('vx', 'vy', 'vz', 'wx', 'wy', 'wz')
+        raise ValueError(f'{what}: {names[int(np.flatnonzero(~np.isfinite(x))[0])]} is not finite')
+    return x
+
+
+def joint_rates_from_twist(model: RobotModel, q, twist, point: str = 'tool') -> np.ndarray:
+    """qd = J^-1 [v; w] (4.17). Raises SingularityError near a singularity."""
+    twist = _twist(twist, 'twist')
+    check_singularity(model, q)
+    return np.linalg.solve(geometric_jacobian(model, q, point), twist)
+
+
+def joint_accelerations_from_twist(model: RobotModel, q, qd, twist_dot,
+                                   point: str = 'tool') -> np.ndarray:
+    """qdd = J^-1 ([a; wd] - Jdot qd) (6.8). Raises SingularityError near a singularity."""
+    twist_dot = _twist(twist_dot, 'twist_dot')
+    check_singularity(model, q)
+    rhs = twist_dot - jacobian_dot_qd(model, q, qd, point)
+    return np.linalg.solve(geometric_jacobian(model, q, point), rhs)
