@@ -21,6 +21,7 @@ from .robot import RobotModel, check_joint_vector
 __all__ = ['IKSolution', 'inverse_kinematics', 'solve_ik', 'nearest_solution']
 
 _TWO_PI = 2.0 * math.pi
+_DEGENERATE = 1e-10       # relative: below this a trigonometric equation has lost its angle
 _ROOT_EPS = 1e-12          # relative: discriminant slack before a root is declared complex
 _DUPLICATE_TOL = 1e-9      # rad: two solutions closer than this are the same
 _RESIDUAL_TOL = 1e-8       # m and rad: FK check of every solution
@@ -54,12 +55,15 @@ def _rot_x(t):
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def _solve_trig(a: float, b: float, c: float) -> list:
-    """Real roots x of a cos(x) + b sin(x) + c = 0; [] if none, None if any x solves it."""
+def _solve_trig(a: float, b: float, c: float, scale: float) -> list:
+    """Real roots x of a cos(x) + b sin(x) + c = 0; [] if none, None if any x solves it.
+
+    ``scale`` is the size of the coefficients for a well-posed equation (1 for unit vectors,
+    the arm's reach or its square for lengths): below 1e-10 of it, a and b count as zero.
+    """
     r = math.hypot(a, b)
-    scale = max(r, abs(c), 1e-300)
-    if r <= 1e-12 * scale:
-        return None if abs(c) <= 1e-12 * scale else []
+    if r <= _DEGENERATE * scale:
+        return None if abs(c) <= _DEGENERATE * scale else []
     ratio = -c / r
     if abs(ratio) > 1.0 + _ROOT_EPS * 1e3:
         return []
@@ -75,7 +79,7 @@ def _wrist_center_position(model: RobotModel, T_flange: np.ndarray) -> np.ndarra
                                                           d6 * math.cos(al6)])
 
 
-def _position_solutions(model: RobotModel, pw: np.ndarray) -> list:
+def _position_solutions(model: RobotModel, pw: np.ndarray, theta1_hint: float) -> list:
     """(theta_1, theta_2, theta_3) reaching W, eq. (3.28)-(3.55). Raises if out of reach."""
     al, a, d = model.alpha, model.a, model.d
     x, y, z = pw
@@ -89,7 +93,8 @@ def _position_solutions(model: RobotModel, pw: np.ndarray) -> list:
     D = -2.0 * a[1] * w[1] + 2.0 * d[1] * sa2 * w[0]
     E = (d[1] ** 2 + b @ b + w @ w + 2.0 * d[2] * w[2] + 2.0 * d[1] * ca2 * (d[2] + w[2])
          - rho2)
-    theta3_roots = _solve_trig(C, D, E)
+    reach = float(np.sum(np.abs(a)) + np.sum(np.abs(d)))
+    theta3_roots = _solve_trig(C, D, E, reach * reach)
     if not theta3_roots:
         raise UnreachablePoseError(
             f'wrist centre ({x:.4f}, {y:.4f}, {z:.4f}) m is out of reach: its distance '
@@ -101,9 +106,9 @@ def _position_solutions(model: RobotModel, pw: np.ndarray) -> list:
         # z row of Q1^T (p_W - d_1 z) = d_2 + s_z (3.31): F cos(t1) + G sin(t1) + K = 0 (3.41)
         F, G = -sa1 * y, sa1 * x
         K = ca1 * (z - d[0]) - d[1] - s[2]
-        theta1_roots = _solve_trig(F, G, K)
+        theta1_roots = _solve_trig(F, G, K, reach)
         if theta1_roots is None:     # W on the axis of joint 1: any theta_1 (singular)
-            theta1_roots = [0.0]
+            theta1_roots = [theta1_hint]
         for t1 in theta1_roots:
             t = _rot_x(al[0]).T @ _rot_z(t1).T @ (pw - np.array([0.0, 0.0, d[0]]))
             t[2] -= d[1]
@@ -124,7 +129,7 @@ def _wrist_solutions(model: RobotModel, R36p: np.ndarray, theta4_hint: float) ->
     sa5, ca5 = math.sin(al[4]), math.cos(al[4])
     r = R36p[:, 2]
     # e_5 . e_6 = cos(alpha_5) (3.57)-(3.65): W cos(t4) + X sin(t4) + Y = 0
-    roots = _solve_trig(-sa4 * r[1], sa4 * r[0], ca4 * r[2] - ca5)
+    roots = _solve_trig(-sa4 * r[1], sa4 * r[0], ca4 * r[2] - ca5, 1.0)
     degenerate = roots is None
     if degenerate:               # axes 4 and 6 aligned: theta_4 free (wrist singularity 4.33)
         roots = [theta4_hint]
@@ -176,7 +181,7 @@ def inverse_kinematics(model: RobotModel, T_tool, reference=None) -> list:
     T_flange = T_tool @ np.linalg.inv(model.tool_transform)
     pw = _wrist_center_position(model, T_flange)
     candidates = []
-    for t1, t2, t3 in _position_solutions(model, pw):
+    for t1, t2, t3 in _position_solutions(model, pw, reference[0]):
         R03 = np.eye(3)
         for i, t in enumerate((t1, t2, t3)):
             R03 = R03 @ _rot_z(t) @ _rot_x(model.alpha[i])

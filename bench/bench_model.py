@@ -1,0 +1,88 @@
+"""Benchmark of the robot model: median time per call, pybullet's inverse dynamics as reference.
+
+    python bench/bench_model.py [--runs 7] [--calls 20000]
+
+Prints, per function, the median over runs of the mean time per call (each run times
+`calls` calls on random states), and the ratio to pybullet.calculateInverseDynamics timed in
+the same run on the URDF generated from the same description.
+"""
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from umis_control.model import (geometric_jacobian, inverse_dynamics, inverse_kinematics,
+                                load_model, mass_matrix, tool_pose)
+from umis_control.model import _kernels
+from umis_control.model.urdf import write_urdf
+
+
+def per_call(fn, args_list, calls):
+    n = len(args_list)
+    start = time.perf_counter()
+    for k in range(calls):
+        fn(*args_list[k % n])
+    return (time.perf_counter() - start) / calls
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--runs', type=int, default=7)
+    parser.add_argument('--calls', type=int, default=20000)
+    args = parser.parse_args()
+
+    model = load_model()
+    rng = np.random.default_rng(0)
+    states = [(rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 6), rng.uniform(-5, 5, 6))
+              for _ in range(256)]
+    poses = [(tool_pose(model, rng.uniform(model.lower_limits, model.upper_limits)),)
+             for _ in range(64)]
+    with tempfile.TemporaryDirectory() as tmp:
+        urdf = write_urdf(model.description, Path(tmp) / 'umis.urdf')
+        client = pybullet.connect(pybullet.DIRECT)
+        body = pybullet.loadURDF(str(urdf), useFixedBase=True,
+                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+    pybullet.setGravity(*model.gravity, physicsClientId=client)
+    lists = [(q.tolist(), qd.tolist(), qdd.tolist()) for q, qd, qdd in states]
+    base_acc = -model.gravity
+
+    cases = {
+        'pybullet calculateInverseDynamics (reference)':
+            (lambda q, qd, qdd: pybullet.calculateInverseDynamics(body, q, qd, qdd,
+                                                                  physicsClientId=client),
+             lists, args.calls),
+        'inverse_dynamics (validated API)': (lambda q, qd, qdd: inverse_dynamics(model, q, qd, qdd),
+                                             states, args.calls),
+        'inverse_dynamics kernel (_kernels.rnea)':
+            (lambda q, qd, qdd: _kernels.rnea(model.alpha, model.a, model.d, model.mass,
+                                              model.center_of_mass, model.inertia, q, qd, qdd,
+                                              base_acc), states, args.calls),
+        'mass_matrix M(q)': (lambda q, qd, qdd: mass_matrix(model, q), states, args.calls),
+        'geometric_jacobian J(q)': (lambda q, qd, qdd: geometric_jacobian(model, q), states,
+                                    args.calls),
+        'inverse_kinematics (all solutions)': (lambda T: inverse_kinematics(model, T), poses,
+                                               max(200, args.calls // 100)),
+    }
+    for fn, arglist, _ in cases.values():   # compile and warm up
+        for a in arglist[:4]:
+            fn(*a)
+    results = {name: [] for name in cases}
+    for _ in range(args.runs):
+        for name, (fn, arglist, calls) in cases.items():
+            results[name].append(per_call(fn, arglist, calls))
+    pybullet.disconnect(client)
+
+    ref = statistics.median(results['pybullet calculateInverseDynamics (reference)'])
+    print(f'model benchmark: {args.runs} runs, median of per-call means')
+    print(f'{"function":48s} {"median us":>10s} {"min us":>8s} {"x pybullet ID":>14s}')
+    for name, times in results.items():
+        med = statistics.median(times)
+        print(f'{name:48s} {med * 1e6:10.2f} {min(times) * 1e6:8.2f} {med / ref:14.2f}')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,177 @@
+"""The robot description file: the shipped UMIS data, and every validation error."""
+import copy
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from umis_control.model import DescriptionError, load_description
+from umis_control.model.description import default_description_path, parse_description
+
+
+@pytest.fixture(scope='module')
+def raw():
+    return yaml.safe_load(default_description_path().read_text())
+
+
+def test_umis_description_holds_the_seed_figures():
+    d = load_description()
+    assert d.dof == 6
+    assert [j.dh.d for j in d.joints] == [0.454, 0.0, -0.0385, 0.6755, 0.0, 0.1611]
+    assert [j.dh.a for j in d.joints] == [0.0, 0.570, 0.0, 0.0, 0.0, 0.0]
+    assert [l.mass for l in d.links] == [21.285, 17.096, 8.629, 4.642, 2.662, 5.049]
+    assert [j.limits.effort for j in d.joints] == [783, 783, 424, 117, 119, 80]
+    assert [j.drive.ratio for j in d.joints] == [120, 160, 120, 120, 160, 160]
+    assert [j.drive.brake for j in d.joints] == [True, True, True, False, False, False]
+    assert d.tool.xyz == (0.0, 0.0, 0.11518)
+    # table 2.2 with the axis-5 offset: DH limits of axis 5 are 1..179 deg
+    assert np.degrees(d.joints[4].limits.dh_min) == pytest.approx(1.0, abs=1e-4)
+    assert np.degrees(d.joints[4].limits.dh_max) == pytest.approx(179.0, abs=1e-4)
+
+
+def test_every_assumption_names_an_existing_key_and_gives_a_reason():
+    d = load_description()
+    assert len(d.assumptions) >= 5
+    for reason in d.assumptions.values():
+        assert len(reason) > 20
+
+
+def _expect(data, key, fragment):
+    with pytest.raises(DescriptionError) as info:
+        parse_description(data, 'robot.yaml')
+    assert info.value.source == 'robot.yaml'
+    assert info.value.key == key, str(info.value)
+    assert fragment in str(info.value)
+    assert str(info.value).startswith(f'robot.yaml: {key}: ')
+
+
+def test_missing_key(raw):
+    data = copy.deepcopy(raw)
+    del data['joints'][2]['limits']['max']
+    _expect(data, 'joints[2].limits.max', 'missing')
+
+
+def test_unknown_key(raw):
+    data = copy.deepcopy(raw)
+    data['links'][0]['colour'] = 'red'
+    _expect(data, 'links[0].colour', 'unknown key')
+
+
+def test_unknown_top_level_key(raw):
+    data = copy.deepcopy(raw)
+    data['gravitty'] = [0, 0, -9.81]
+    _expect(data, 'gravitty', 'unknown key')
+
+
+def test_wrong_shape_of_centre_of_mass(raw):
+    data = copy.deepcopy(raw)
+    data['links'][3]['center_of_mass'] = [0.0, 0.1]
+    _expect(data, 'links[3].center_of_mass', 'list of 3 numbers')
+
+
+def test_wrong_shape_of_inertia(raw):
+    data = copy.deepcopy(raw)
+    data['links'][1]['inertia'] = [[1, 0, 0], [0, 1, 0]]
+    _expect(data, 'links[1].inertia', '3x3')
+
+
+def test_not_a_number(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][0]['dh']['d'] = 'tall'
+    _expect(data, 'joints[0].dh.d', 'must be a number')
+
+
+def test_non_finite(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][0]['dh']['a'] = float('nan')
+    _expect(data, 'joints[0].dh.a', 'finite')
+
+
+@pytest.mark.parametrize('mass', [0.0, -1.0])
+def test_non_positive_mass(raw, mass):
+    data = copy.deepcopy(raw)
+    data['links'][5]['mass'] = mass
+    _expect(data, 'links[5].mass', 'must be positive')
+
+
+def test_inertia_not_positive_definite(raw):
+    data = copy.deepcopy(raw)
+    data['links'][2]['inertia'] = [[0.1, 0, 0], [0, -0.1, 0], [0, 0, 0.1]]
+    _expect(data, 'links[2].inertia', 'positive definite')
+
+
+def test_inertia_violating_triangle_inequality(raw):
+    data = copy.deepcopy(raw)
+    data['links'][2]['inertia'] = [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.5]]
+    _expect(data, 'links[2].inertia', 'triangle inequality')
+
+
+def test_inertia_not_symmetric(raw):
+    data = copy.deepcopy(raw)
+    data['links'][0]['inertia'][0][1] = 0.01
+    _expect(data, 'links[0].inertia', 'symmetric')
+
+
+def test_limits_min_not_below_max(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][3]['limits']['min'] = data['joints'][3]['limits']['max']
+    _expect(data, 'joints[3].limits.min', 'must be below max')
+
+
+def test_effort_ordering(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][0]['limits']['effort_peak'] = 10.0
+    _expect(data, 'joints[0].limits.effort', 'effort_continuous <= effort <= effort_peak')
+
+
+def test_one_link_per_joint(raw):
+    data = copy.deepcopy(raw)
+    data['links'].pop()
+    _expect(data, 'links', 'one link per joint')
+
+
+def test_duplicate_joint_name(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][1]['name'] = 'joint_1'
+    _expect(data, 'joints[1].name', 'duplicate')
+
+
+def test_assumption_naming_a_missing_key(raw):
+    data = copy.deepcopy(raw)
+    data['assumptions']['joints.joint_9.drive.ratio'] = 'a reason that is long enough'
+    _expect(data, 'assumptions.joints.joint_9.drive.ratio', 'not in the file')
+
+
+def test_negative_friction(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][4]['friction']['viscous_negative'] = -1.0
+    _expect(data, 'joints[4].friction.viscous_negative', 'must not be negative')
+
+
+def test_brake_must_be_boolean(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][0]['drive']['brake'] = 'yes'
+    _expect(data, 'joints[0].drive.brake', 'true or false')
+
+
+def test_file_errors_name_the_file(tmp_path):
+    missing = tmp_path / 'nope.yaml'
+    with pytest.raises(DescriptionError, match=re.escape(f'{missing}: <file>: cannot be read')):
+        load_description(missing)
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('joints: [\n')
+    with pytest.raises(DescriptionError, match='is not valid YAML'):
+        load_description(broken)
+    empty = tmp_path / 'empty.yaml'
+    empty.write_text('')
+    with pytest.raises(DescriptionError, match='must be a mapping'):
+        load_description(empty)
+
+
+def test_a_modified_file_loads_from_disk(tmp_path, raw):
+    data = copy.deepcopy(raw)
+    data['links'][5]['mass'] = 6.0
+    path = tmp_path / 'heavier.yaml'
+    path.write_text(yaml.safe_dump(data))
+    assert load_description(path).links[5].mass == 6.0
