@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
+from .kinematics import forward_kinematics
 from .robot import RobotModel, check_joint_vector
 
 __all__ = ['inverse_dynamics', 'mass_matrix', 'coriolis_centrifugal', 'gravity_torque',
@@ -85,7 +86,6 @@ def kinetic_energy(model: RobotModel, q, qd) -> float:
 
 def potential_energy(model: RobotModel, q) -> float:
     """Gravitational potential energy -sum m_i g . p_ci (J), zero at the base origin."""
-    from .kinematics import forward_kinematics
     frames = forward_kinematics(model, q)
     energy = 0.0
     for i in range(model.dof):
