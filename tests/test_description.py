@@ -175,3 +175,27 @@ def test_a_modified_file_loads_from_disk(tmp_path, raw):
     path = tmp_path / 'heavier.yaml'
     path.write_text(yaml.safe_dump(data))
     assert load_description(path).links[5].mass == 6.0
+
+
+@pytest.mark.parametrize('where, name, fragment', [
+    (('links', 2), 'base_link', 'reserved'),
+    (('links', 2), 'axis_3', 'reserved'),
+    (('joints', 0), 'joint_1_fixed', 'reserved'),
+    (('joints', 0), 'joint "1"', 'not a valid name'),
+])
+def test_names_that_would_break_the_urdf(raw, where, name, fragment):
+    data = copy.deepcopy(raw)
+    data[where[0]][where[1]]['name'] = name
+    _expect(data, f'{where[0]}[{where[1]}].name', fragment)
+
+
+def test_limits_in_degrees_by_mistake(raw):
+    data = copy.deepcopy(raw)
+    data['joints'][0]['limits'].update(min=-78, max=258)
+    _expect(data, 'joints[0].limits.max', 'not degrees')
+
+
+def test_schema_version_must_be_the_integer(raw):
+    data = copy.deepcopy(raw)
+    data['schema_version'] = 2
+    _expect(data, 'schema_version', 'must be 1')

@@ -97,10 +97,10 @@ def test_unreachable_pose_raises_a_specific_error(model):
 def test_pose_with_no_solution_inside_the_limits(model):
     # joint 5 at -90 deg (DH) is reachable geometrically but outside the limits 1..179 deg
     q = np.array([1.0, 1.0, 0.2, 0.5, -1.5, 0.5])
-    solutions = inverse_kinematics(model, tool_pose(model, q))
-    candidates = [s for s in solutions if s.within_limits]
-    for s in candidates:   # any solution inside must be genuinely inside
-        assert model.within_limits(s.q).all()
+    solutions = inverse_kinematics(model, tool_pose(model, q), reference=q)
+    same = min(solutions, key=lambda s: float(np.max(_angle_diff(s.q, q))))
+    assert np.max(_angle_diff(same.q, q)) < 1e-9
+    assert not same.within_limits and 'joint_5' in same.violated_joints
     T = tool_pose(model, np.array([0.0, -0.4, -0.9, 0.0, -0.3, 0.0]))
     with pytest.raises(JointLimitError) as info:
         solve_ik(model, T, reference=np.zeros(6))
@@ -117,8 +117,7 @@ def test_wrist_singularity_is_reported_not_divided_by(model):
         assert s.position_error < 1e-9 and s.orientation_error < 1e-9
     assert any(s.wrist_singular for s in solutions)
     # the free angle is taken from the reference: q itself is recovered
-    assert np.max(_angle_diff(solutions[0].q, q)) < 1e-9 or \
-        min(np.max(_angle_diff(s.q, q)) for s in solutions) < 1e-9
+    assert min(np.max(_angle_diff(s.q, q)) for s in solutions) < 1e-9
 
 
 def test_arm_singularity_is_reported(model):
@@ -161,3 +160,14 @@ def test_pybullet_link_frames_agree_with_fk(model, bullet, rng):
             R = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
             assert np.array(state[4]) == pytest.approx(frames[k + 1][:3, 3], abs=1e-6)
             assert R == pytest.approx(frames[k + 1][:3, :3], abs=1e-6)
+
+
+@pytest.mark.parametrize('joint', range(6))
+@pytest.mark.parametrize('side', ['lower', 'upper'])
+def test_a_joint_exactly_at_its_limit_is_inside(model, rng, joint, side):
+    for _ in range(20):
+        q = random_configuration(model, rng, margin=0.05)
+        q[joint] = model.lower_limits[joint] if side == 'lower' else model.upper_limits[joint]
+        s = solve_ik(model, tool_pose(model, q), reference=q)
+        assert s.within_limits
+        assert np.max(_angle_diff(s.q, q)) < 1e-7 or s.singular

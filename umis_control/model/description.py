@@ -7,6 +7,7 @@ whole file at once and raises :class:`DescriptionError` naming the file and the 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
@@ -181,6 +182,8 @@ def load_description(path=None) -> RobotDescription:
         text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise DescriptionError(source, '<file>', f'cannot be read: {exc.strerror}') from None
+    except UnicodeDecodeError:
+        raise DescriptionError(source, '<file>', 'is not UTF-8 text') from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -205,7 +208,7 @@ class _Reader:
         for name in sorted(required):
             if name not in value:
                 self.fail(_join(key, name), 'missing')
-        unknown = sorted(set(value) - set(required) - set(optional))
+        unknown = sorted(set(value) - set(required) - set(optional), key=str)
         if unknown:
             self.fail(_join(key, str(unknown[0])),
                       f'unknown key (allowed: {", ".join(sorted(set(required) | set(optional)))})')
@@ -214,7 +217,10 @@ class _Reader:
     def number(self, value: Any, key: str, *, positive=False, non_negative=False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(key, f'must be a number, got {value!r}')
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            value = math.inf
         if not math.isfinite(value):
             self.fail(key, f'must be finite, got {value!r}')
         if positive and value <= 0.0:
@@ -256,10 +262,10 @@ def _join(key: str, name: str) -> str:
 def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     """Validate already-parsed YAML data and build the description."""
     r = _Reader(source)
-    top = r.mapping(data, '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
+    top = r.mapping(data, '<file>' if not isinstance(data, dict) else '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
                                'singularity'},
                     {'description', 'payload', 'assumptions'})
-    if top['schema_version'] != SCHEMA_VERSION:
+    if type(top['schema_version']) is not int or top['schema_version'] != SCHEMA_VERSION:
         r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
     name = r.string(top['name'], 'name')
     description = top.get('description', '')
@@ -282,7 +288,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     _check_unique(r, 'links', [l.name for l in links])
 
     t = r.mapping(top['tool'], 'tool', {'name', 'xyz', 'rpy'})
-    tool = Tool(r.string(t['name'], 'tool.name'), r.vector(t['xyz'], 'tool.xyz'),
+    tool = Tool(_check_name(r, r.string(t['name'], 'tool.name'), 'tool.name'), r.vector(t['xyz'], 'tool.xyz'),
                 r.vector(t['rpy'], 'tool.rpy'))
     if tool.name in {l.name for l in links} or tool.name == 'base_link':
         r.fail('tool.name', f'{tool.name!r} is already a link name')
@@ -316,6 +322,18 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
                             source=source)
 
 
+_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
+_RESERVED = re.compile(r'^(base_link|axis_[0-9]+(_fixed)?|.*_fixed)$')
+
+
+def _check_name(r: _Reader, name: str, key: str) -> str:
+    if not _NAME.match(name):
+        r.fail(key, f'{name!r} is not a valid name (letters, digits, _; not starting with a digit)')
+    if _RESERVED.match(name):
+        r.fail(key, f'{name!r} is reserved for a frame of the generated URDF')
+    return name
+
+
 def _check_unique(r: _Reader, key: str, names: list):
     seen = set()
     for i, n in enumerate(names):
@@ -326,7 +344,7 @@ def _check_unique(r: _Reader, key: str, names: list):
 
 def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
     j = r.mapping(raw, key, {'name', 'dh', 'limits', 'drive', 'friction'})
-    name = r.string(j['name'], f'{key}.name')
+    name = _check_name(r, r.string(j['name'], f'{key}.name'), f'{key}.name')
     dh_raw = r.mapping(j['dh'], f'{key}.dh', {'alpha', 'a', 'd'})
     dh = DH(**{k: r.number(dh_raw[k], f'{key}.dh.{k}') for k in ('alpha', 'a', 'd')})
 
@@ -343,6 +361,11 @@ def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
                                    positive=True))
     if limits.min >= limits.max:
         r.fail(f'{lk}.min', f'must be below max ({limits.min!r} >= {limits.max!r})')
+    if limits.max - limits.min > 2.0 * math.pi + 1e-9:
+        r.fail(f'{lk}.max', f'range {limits.max - limits.min:.4g} rad exceeds one turn '
+                            '(limits are in radians, not degrees)')
+    if abs(limits.dh_offset) > math.pi:
+        r.fail(f'{lk}.dh_offset', f'must be within +-pi rad, got {limits.dh_offset!r}')
     if not limits.effort_continuous <= limits.effort <= limits.effort_peak:
         r.fail(f'{lk}.effort', 'must satisfy effort_continuous <= effort <= effort_peak')
 
@@ -374,7 +397,7 @@ def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
 
 def _parse_link(r: _Reader, raw: Any, key: str) -> Link:
     l = r.mapping(raw, key, {'name', 'mass', 'center_of_mass', 'inertia'})
-    name = r.string(l['name'], f'{key}.name')
+    name = _check_name(r, r.string(l['name'], f'{key}.name'), f'{key}.name')
     mass = r.number(l['mass'], f'{key}.mass', positive=True)
     com = r.vector(l['center_of_mass'], f'{key}.center_of_mass')
     inertia = r.matrix3(l['inertia'], f'{key}.inertia')

@@ -79,7 +79,8 @@ def _wrist_center_position(model: RobotModel, T_flange: np.ndarray) -> np.ndarra
                                                           d6 * math.cos(al6)])
 
 
-def _position_solutions(model: RobotModel, pw: np.ndarray, theta1_hint: float) -> list:
+def _position_solutions(model: RobotModel, pw: np.ndarray, theta1_hint: float,
+                        theta3_hint: float) -> list:
     """(theta_1, theta_2, theta_3) reaching W, eq. (3.28)-(3.55). Raises if out of reach."""
     al, a, d = model.alpha, model.a, model.d
     x, y, z = pw
@@ -95,6 +96,8 @@ def _position_solutions(model: RobotModel, pw: np.ndarray, theta1_hint: float) -
          - rho2)
     reach = float(np.sum(np.abs(a)) + np.sum(np.abs(d)))
     theta3_roots = _solve_trig(C, D, E, reach * reach)
+    if theta3_roots is None:     # axes 3 and 4 coaxial: theta_3 free (singular)
+        theta3_roots = [theta3_hint]
     if not theta3_roots:
         raise UnreachablePoseError(
             f'wrist centre ({x:.4f}, {y:.4f}, {z:.4f}) m is out of reach: its distance '
@@ -151,8 +154,8 @@ def _wrap_into_limits(model: RobotModel, q_dh: np.ndarray, reference: np.ndarray
     for i, value in enumerate(q):
         base = math.remainder(value, _TWO_PI)
         candidates = [base + k * _TWO_PI for k in (-2, -1, 0, 1, 2)]
-        inside = [c for c in candidates
-                  if model.lower_limits[i] - 1e-12 <= c <= model.upper_limits[i] + 1e-12]
+        lo, hi = model.lower_limits[i], model.upper_limits[i]
+        inside = [min(max(c, lo), hi) for c in candidates if lo - 1e-12 <= c <= hi + 1e-12]
         pool = inside or candidates
         out[i] = min(pool, key=lambda c: abs(c - reference[i]))
     return out
@@ -181,7 +184,7 @@ def inverse_kinematics(model: RobotModel, T_tool, reference=None) -> list:
     T_flange = T_tool @ np.linalg.inv(model.tool_transform)
     pw = _wrist_center_position(model, T_flange)
     candidates = []
-    for t1, t2, t3 in _position_solutions(model, pw, reference[0]):
+    for t1, t2, t3 in _position_solutions(model, pw, reference[0], reference[2]):
         R03 = np.eye(3)
         for i, t in enumerate((t1, t2, t3)):
             R03 = R03 @ _rot_z(t) @ _rot_x(model.alpha[i])
