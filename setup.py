@@ -40,6 +40,9 @@ setup(
     entry_points={
         'console_scripts': [
             'umis = umis_control.cli:main',
+            'plant = umis_sim.plant_node:main',
+            'joint_board = umis_sim.joint_board_node:main',
+            'joint_boards = umis_sim.joint_board_node:main_all',
         ],
     },
 )

@@ -1,0 +1,1 @@
+"""Topic names, QoS profiles and message helpers shared by the UMIS nodes."""

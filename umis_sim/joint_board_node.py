@@ -1,0 +1,241 @@
+"""Joint-board nodes (ROS shell of umis_sim.board): one rclpy node per axis.
+
+    ros2 run umis joint_board --ros-args -p axis:=3     # one board, alone
+    ros2 run umis joint_boards                          # all six in one process
+
+Per controller cycle: take this axis's encoder samples from the plant's frame, report the
+measured position and estimated velocity, latch the controller's torque command, send the
+plant the torques of the next servo periods. In lockstep, when a controller publishes
+commands, the board waits (up to ``command_wait`` wall seconds) for the command answering
+its report, as an EtherCAT slave's output waits for the master's frame.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from umis_control.model import DescriptionError, load_description
+from umis_msgs_py import topics
+from umis_msgs_py.params import StartupError, declare
+from umis_sim.board import BoardConfig, BoardState, JointBoard
+
+_LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
+          BoardState.FAULT: DiagnosticStatus.ERROR}
+
+
+class JointBoardNode(Node):
+    def __init__(self, axis=None, overrides=None, **kwargs):
+        name = f'joint_board_{axis}' if axis else 'joint_board'
+        super().__init__(name, namespace='/umis', parameter_overrides=overrides or [], **kwargs)
+        axis = declare(self, 'axis', axis or 0, 'axis number, 1..dof')
+        config = declare(self, 'config', '', 'robot description YAML (empty: the shipped UMIS file)')
+        self.mode = declare(self, 'mode', 'lockstep', "'lockstep' or 'realtime'")
+        watchdog = declare(self, 'watchdog_timeout', 0.010, 'sim seconds without a valid command before the board stops driving')
+        phase = declare(self, 'phase_offset', 0, 'servo periods this board lags the bus (0: synchronised)')
+        ideal = declare(self, 'ideal_sensing', False, 'report the true position and velocity')
+        reject = declare(self, 'reject_factor', 2.0, 'a command beyond reject_factor x the reducer peak torque is invalid')
+        self.command_wait = declare(self, 'command_wait', 1.0, 'lockstep: wall seconds to wait for the command of a cycle')
+        periods = declare(self, 'periods_per_cycle', 5, 'servo periods per controller cycle')
+        self.command_latency = declare(
+            self, 'command_latency_cycles', 1,
+            'lockstep: the drive of cycle k uses the command answering the report of cycle '
+            'k - latency (1: as an EtherCAT frame, the controller overlaps the plant; 0: none)')
+        if self.mode not in ('lockstep', 'realtime'):
+            raise StartupError(f"parameter mode: expected 'lockstep' or 'realtime', got {self.mode!r}")
+        if self.command_latency not in (0, 1):
+            raise StartupError(f'parameter command_latency_cycles: expected 0 or 1, got {self.command_latency}')
+        try:
+            description = load_description(config or None)
+        except DescriptionError as exc:
+            raise StartupError(str(exc)) from None
+        if not 1 <= axis <= description.dof:
+            raise StartupError(f'parameter axis: must be 1..{description.dof}, got {axis}')
+        joint = description.joints[axis - 1]
+        try:
+            self.board = JointBoard(BoardConfig(
+                joint_name=joint.name, effort_limit=joint.limits.effort,
+                reject_above=reject * joint.limits.effort_peak,
+                counts_per_rev=joint.drive.encoder_counts_per_rev, has_brake=joint.drive.brake,
+                periods_per_cycle=periods, watchdog_timeout=watchdog, phase_offset=phase,
+                ideal_sensing=ideal))
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self.axis, self.dof, self.joint_name = axis, description.dof, joint.name
+        self.cycle = -1
+        self.cycle_time = 0.0
+        self.cycle_period = periods * 0.0005
+        self.required_stamp = 0.0          # sim time of the report the awaited command answers
+        self.pending_since = None        # wall time a lockstep cycle started waiting
+        self.answered_cycle = -1
+        self.last_command_stamp = -1.0
+        self.last_state = self.board.state
+        self.state_msg = JointState(name=[joint.name])
+        self.drive_msg = Float64MultiArray()
+        self.drive_msg.layout.dim = [MultiArrayDimension(label=f'{joint.name}: brake, efforts',
+                                                         size=periods + 1, stride=periods + 1)]
+        self.pub_state = self.create_publisher(JointState, topics.board_state_topic(axis), topics.CONTROL_QOS)
+        self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(axis), topics.CONTROL_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+        self.create_service(Trigger, topics.board_reset_service(axis), self.on_reset)
+        self.create_timer(min(0.05, max(0.01, self.command_wait / 10.0)), self.check_wait)
+        self.publish_diagnostics('started')
+
+    # --- plant side ---------------------------------------------------------------------
+    def on_frame(self, msg: JointState):
+        try:
+            cycle = int(msg.header.frame_id)
+        except ValueError:
+            return
+        if cycle == self.answered_cycle:            # the plant sent it again: answer again
+            self.pub_drive.publish(self.drive_msg)
+            return
+        if cycle <= self.cycle:
+            return
+        i, n = self.axis - 1, self.dof
+        positions, velocities = msg.position[i::n], msg.velocity[i::n]
+        self.cycle = cycle
+        self.cycle_time = topics.stamp_to_ns(msg.header.stamp) * 1e-9
+        report = self.board.process_samples(positions, velocities)
+        self.state_msg.header.stamp = msg.header.stamp
+        self.state_msg.position = [report.position]
+        self.state_msg.velocity = [report.velocity]
+        self.state_msg.effort = [report.effort]
+        self.pub_state.publish(self.state_msg)
+        # cycle 0 waits for the command answering report 0, then commands lag `latency`
+        self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
+        if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
+                and self.last_command_stamp < self.required_stamp - 1e-12
+                and self.count_publishers(topics.EFFORT_COMMAND) > 0):
+            self.pending_since = time.monotonic()
+        else:
+            self.finish_cycle()
+
+    def finish_cycle(self):
+        self.pending_since = None
+        out = self.board.efforts_for_next_cycle(self.cycle_time)
+        self.drive_msg.layout.data_offset = self.cycle
+        self.drive_msg.data = [float(out.brake[-1])] + list(out.efforts)
+        self.pub_drive.publish(self.drive_msg)
+        self.answered_cycle = self.cycle
+        if self.board.state is not self.last_state:
+            self.last_state = self.board.state
+            if self.board.state is BoardState.FAULT:
+                self.get_logger().error(f'{self.joint_name}: {self.board.fault_reason}')
+            self.publish_diagnostics(self.board.fault_reason or self.board.state.value)
+        elif self.cycle % 400 == 0:
+            self.publish_diagnostics(self.board.state.value)
+
+    def check_wait(self):
+        if self.pending_since is not None and time.monotonic() - self.pending_since > self.command_wait:
+            self.finish_cycle()          # no command came for this cycle: the watchdog decides
+
+    # --- controller side ----------------------------------------------------------------
+    def on_command(self, msg: JointState):
+        try:
+            index = msg.name.index(self.joint_name)
+            effort = msg.effort[index]
+        except (ValueError, IndexError):
+            reason = (f'{self.joint_name}: command names {list(msg.name)} with '
+                      f'{len(msg.effort)} efforts: no effort for this joint')
+            self.board.reject(reason)
+            self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
+            return
+        if not self.board.command(effort, self.cycle_time):
+            if self.board.last_rejection and self.board.state is not BoardState.FAULT:
+                self.get_logger().warn(f'rejected: {self.board.last_rejection}',
+                                       throttle_duration_sec=1.0)
+            return
+        self.last_command_stamp = topics.stamp_to_ns(msg.header.stamp) * 1e-9
+        if self.pending_since is not None and self.last_command_stamp >= self.required_stamp - 1e-12:
+            self.finish_cycle()
+
+    def on_reset(self, request, response):
+        response.success = self.board.reset()
+        response.message = (f'{self.joint_name}: fault cleared' if response.success
+                            else f'{self.joint_name}: not in fault ({self.board.state.value})')
+        if response.success:
+            self.last_state = self.board.state
+            self.publish_diagnostics('reset')
+        return response
+
+    def publish_diagnostics(self, message: str):
+        arr = DiagnosticArray()
+        topics.set_stamp(arr.header.stamp, int(round(self.cycle_time * 1e9)))
+        b = self.board
+        st = DiagnosticStatus(level=_LEVEL[b.state], name=f'umis/joint_board_{self.axis}',
+                              hardware_id=self.joint_name, message=message)
+        st.values = [KeyValue(key='state', value=b.state.value),
+                     KeyValue(key='fault_reason', value=b.fault_reason),
+                     KeyValue(key='rejected_commands', value=str(b.rejected_commands)),
+                     KeyValue(key='last_rejection', value=b.last_rejection)]
+        arr.status = [st]
+        self.pub_diag.publish(arr)
+
+
+def _spin(nodes):
+    executor = EventsExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def main(args=None):
+    """One board; its axis from the `axis` parameter."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = JointBoardNode()
+        _spin([node])
+    except StartupError as exc:
+        print(f'joint_board: cannot start: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main_all(args=None):
+    """All boards of the description in one process, one executor (each its own node)."""
+    from rclpy.parameter import Parameter
+    rclpy.init(args=args)
+    nodes = []
+    try:
+        probe = Node('joint_boards', namespace='/umis')
+        config = declare(probe, 'config', '', 'robot description YAML (empty: shipped UMIS)')
+        try:
+            dof = load_description(config or None).dof
+        except DescriptionError as exc:
+            raise StartupError(str(exc)) from None
+        probe.destroy_node()
+        for axis in range(1, dof + 1):
+            nodes.append(JointBoardNode(axis, [Parameter('axis', value=axis)]))
+        _spin(nodes)
+    except StartupError as exc:
+        print(f'joint_boards: cannot start: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main_all() if '--all' in sys.argv else main())

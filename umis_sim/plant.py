@@ -1,0 +1,166 @@
+"""The arm itself: pybullet in torque control at 2 kHz, without ROS.
+
+pybullet (DIRECT) integrates the URDF generated from the robot description. What pybullet
+does not do in torque mode, this class does:
+
+- its default velocity motors are disabled, and its default link damping is set to zero;
+- joint friction of the description (5.17-5.22, Coulomb and viscous, direction dependent) is
+  applied through each joint's velocity motor, target velocity 0 and a force limit of
+  c + mu |qd|: the constraint solver then applies exactly c + mu |qd| against the motion while
+  the joint slides, and no more than is needed to hold it (stiction), implicitly, so that even
+  the light wrist axes stay stable at 2 kHz;
+- joint-limit stops: past a limit the motor pushes back with the stop torque;
+- brakes (axes that have one) hold their joint when engaged, up to the brake torque.
+
+Options a user expects are in :class:`PlantOptions`.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple, Optional
+
+import numpy as np
+
+from umis_control.model.description import RobotDescription
+from umis_control.model.perturbation import perturb_description
+from umis_control.model.urdf import write_urdf
+
+__all__ = ['PlantOptions', 'PlantState', 'Plant']
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    time_step: float = 0.0005              # s (2 kHz)
+    gravity: bool = True
+    friction: bool = True
+    payload_mass: float = 0.0              # kg at the tool point
+    perturbation_percent: float = 0.0      # random change of link masses and inertias, +-%
+    perturbation_seed: int = 0
+    initial_positions: Optional[tuple] = None   # rad; default: the description's middle
+    initial_velocities: Optional[tuple] = None
+    brake_torque: float = 5.0e3            # N*m a brake holds (assumed: the seed gives none)
+    stop_torque: float = 5.0e3             # N*m of the joint-limit stops
+    stop_stiffness: float = 50.0           # 1/s: return speed per rad past a stop
+
+
+class PlantState(NamedTuple):
+    time: float                 # s, sim time
+    positions: np.ndarray       # rad
+    velocities: np.ndarray      # rad/s
+    efforts: np.ndarray         # N*m applied by the drives in the last step
+
+
+class Plant:
+    """One pybullet world holding the arm. ``step(efforts, brakes)`` advances one period."""
+
+    def __init__(self, description: RobotDescription, options: PlantOptions = PlantOptions()):
+        import pybullet
+        self._pb = pybullet
+        self.options = options
+        n = description.dof
+        if options.payload_mass < 0 or options.payload_mass > description.payload.max_peak > 0:
+            raise ValueError(f'payload_mass: {options.payload_mass} kg is outside 0..'
+                             f'{description.payload.max_peak} kg (the arm\'s peak payload)')
+        if options.time_step <= 0:
+            raise ValueError('time_step: must be positive')
+        self.description = perturb_description(description, options.perturbation_percent,
+                                               options.perturbation_seed)
+        q0 = (np.array(options.initial_positions, dtype=float) if options.initial_positions
+              is not None else 0.5 * (description.dh_lower_limits() + description.dh_upper_limits()))
+        qd0 = (np.array(options.initial_velocities, dtype=float)
+               if options.initial_velocities is not None else np.zeros(n))
+        for name, v in (('initial_positions', q0), ('initial_velocities', qd0)):
+            if v.shape != (n,) or not np.isfinite(v).all():
+                raise ValueError(f'{name}: expected {n} finite values, got {v.tolist()}')
+        self._lower = description.dh_lower_limits()
+        self._upper = description.dh_upper_limits()
+        self._has_brake = np.array([j.drive.brake for j in description.joints])
+        fr = np.array([[j.friction.coulomb_positive, j.friction.coulomb_negative,
+                        j.friction.viscous_positive, j.friction.viscous_negative]
+                       for j in self.description.joints])
+        self._friction = fr if options.friction else np.zeros_like(fr)
+
+        self.client = pybullet.connect(pybullet.DIRECT)
+        with tempfile.TemporaryDirectory() as tmp:
+            urdf = write_urdf(self.description, os.path.join(tmp, 'plant.urdf'),
+                              options.payload_mass)
+            self.body = pybullet.loadURDF(str(urdf), useFixedBase=True,
+                                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                          physicsClientId=self.client)
+        pb, c, b = pybullet, self.client, self.body
+        pb.setTimeStep(options.time_step, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
+        g = description.gravity if options.gravity else (0.0, 0.0, 0.0)
+        pb.setGravity(*g, physicsClientId=c)
+        self.joint_indices = [i for i in range(pb.getNumJoints(b, physicsClientId=c))
+                              if pb.getJointInfo(b, i, physicsClientId=c)[2] == pb.JOINT_REVOLUTE]
+        if len(self.joint_indices) != n:
+            raise RuntimeError(f'URDF has {len(self.joint_indices)} revolute joints, expected {n}')
+        for link in range(-1, pb.getNumJoints(b, physicsClientId=c)):
+            pb.changeDynamics(b, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                              physicsClientId=c)
+        for j, q, qd in zip(self.joint_indices, q0, qd0):
+            pb.resetJointState(b, j, q, qd, physicsClientId=c)
+        pb.setJointMotorControlArray(b, self.joint_indices, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[0.0] * n, forces=[0.0] * n,
+                                     physicsClientId=c)
+        self.dof = n
+        self.step_count = 0
+        self._efforts = np.zeros(n)
+        self._brakes = np.zeros(n, dtype=bool)
+
+    @property
+    def time(self) -> float:
+        return self.step_count * self.options.time_step
+
+    def read(self) -> PlantState:
+        states = self._pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
+        q = np.fromiter((s[0] for s in states), float, self.dof)
+        qd = np.fromiter((s[1] for s in states), float, self.dof)
+        return PlantState(self.time, q, qd, self._efforts.copy())
+
+    def _motor_targets(self, q: np.ndarray, qd: np.ndarray, brakes: np.ndarray):
+        """(target velocity, max force) per joint: brake, limit stop, or friction."""
+        k = self._friction
+        moving_neg = qd < 0.0
+        force = np.where(moving_neg, k[:, 1] + k[:, 3] * -qd, k[:, 0] + k[:, 2] * qd)
+        target = np.zeros(self.dof)
+        opt = self.options
+        above, below = q > self._upper, q < self._lower
+        target = np.where(above, -opt.stop_stiffness * (q - self._upper), target)
+        target = np.where(below, opt.stop_stiffness * (self._lower - q), target)
+        force = np.where(above | below, opt.stop_torque, force)
+        engaged = brakes & self._has_brake
+        target = np.where(engaged, 0.0, target)
+        force = np.where(engaged, opt.brake_torque, force)
+        return target, force
+
+    def step(self, efforts, brakes=None) -> PlantState:
+        """Apply drive torques (N*m) and brake states for one period, then integrate it."""
+        efforts = np.asarray(efforts, dtype=float)
+        if efforts.shape != (self.dof,) or not np.isfinite(efforts).all():
+            raise ValueError(f'efforts: expected {self.dof} finite values, got {efforts.tolist()}')
+        brakes = np.zeros(self.dof, dtype=bool) if brakes is None else np.asarray(brakes, bool)
+        pb, c, b = self._pb, self.client, self.body
+        state = pb.getJointStates(b, self.joint_indices, physicsClientId=c)
+        q = np.fromiter((s[0] for s in state), float, self.dof)
+        qd = np.fromiter((s[1] for s in state), float, self.dof)
+        target, force = self._motor_targets(q, qd, brakes)
+        pb.setJointMotorControlArray(b, self.joint_indices, pb.VELOCITY_CONTROL,
+                                     targetVelocities=target.tolist(), forces=force.tolist(),
+                                     physicsClientId=c)
+        pb.setJointMotorControlArray(b, self.joint_indices, pb.TORQUE_CONTROL,
+                                     forces=efforts.tolist(), physicsClientId=c)
+        pb.stepSimulation(physicsClientId=c)
+        self.step_count += 1
+        self._efforts = efforts
+        self._brakes = brakes
+        return self.read()
+
+    def close(self):
+        if self.client is not None:
+            self._pb.disconnect(self.client)
+            self.client = None
