@@ -69,7 +69,8 @@ def main():
     node.create_subscription(
         JointState, topics.PLANT_JOINT_STATES,
         lambda m: plant.append([topics.stamp_to_ns(m.header.stamp) * 1e-9, list(m.position),
-                                list(m.velocity), list(m.effort)]), topics.CONTROL_QOS)
+                                list(m.velocity), list(m.effort), time.monotonic()]),
+        topics.CONTROL_QOS)
     node.create_subscription(
         DiagnosticArray, topics.DIAGNOSTICS,
         lambda m: diags.extend([topics.stamp_to_ns(m.header.stamp) * 1e-9, s.name, int.from_bytes(s.level, 'little') if isinstance(s.level, bytes) else int(s.level), s.message,
