@@ -124,3 +124,56 @@ def test_bad_inputs_name_the_joint(model):
         inverse_dynamics(model, np.zeros(6), np.zeros(6), np.zeros(7))
     with pytest.raises(ValueError, match='tau: value for joint_6 is not finite'):
         forward_dynamics(model, np.zeros(6), np.zeros(6), [0, 0, 0, 0, 0, np.nan])
+
+
+def _random_inertia(rng):
+    while True:
+        p = rng.uniform(0.01, 0.5, 3)
+        if p[0] + p[1] > p[2] and p[0] + p[2] > p[1] and p[1] + p[2] > p[0]:
+            break
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    I = Q @ np.diag(p) @ Q.T
+    return ((I + I.T) / 2).tolist()
+
+
+def test_random_arms_agree_with_pybullet(rng, tmp_path):
+    """Beyond UMIS: random DH rows (a and alpha on one joint, d everywhere), rotated
+    inertias, a tilted gravity and a rotated tool, against pybullet on the generated URDF."""
+    import pybullet
+    import yaml
+    from umis_control.model import geometric_jacobian
+    from umis_control.model.description import default_description_path, parse_description
+    from umis_control.model.robot import RobotModel
+    from umis_control.model.urdf import write_urdf
+    base = yaml.safe_load(default_description_path().read_text())
+    for trial in range(10):
+        data = dict(base, joints=[dict(j) for j in base['joints']], links=[dict(l) for l in base['links']])
+        for j in data['joints']:
+            j['dh'] = {k: float(rng.uniform(-lim, lim)) for k, lim in (('alpha', 3), ('a', 0.5), ('d', 0.5))}
+        for l in data['links']:
+            l.update(mass=float(rng.uniform(0.5, 10)), center_of_mass=rng.uniform(-0.3, 0.3, 3).tolist(),
+                     inertia=_random_inertia(rng))
+        data['tool'] = dict(name='tool', xyz=rng.uniform(-0.2, 0.2, 3).tolist(), rpy=rng.uniform(-1, 1, 3).tolist())
+        data['gravity'] = rng.uniform(-10, 10, 3).tolist()
+        desc = parse_description(data, f'random-{trial}')
+        m = RobotModel.from_description(desc)
+        path = write_urdf(desc, tmp_path / f'r{trial}.urdf')
+        client = pybullet.connect(pybullet.DIRECT)
+        try:
+            pybullet.setGravity(*m.gravity, physicsClientId=client)
+            body = pybullet.loadURDF(str(path), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                     physicsClientId=client)
+            tool_link = pybullet.getNumJoints(body, physicsClientId=client) - 1
+            for _ in range(10):
+                q, qd, qdd = _random_state(rng)
+                ref = pybullet.calculateInverseDynamics(body, q.tolist(), qd.tolist(), qdd.tolist(),
+                                                        physicsClientId=client)
+                assert _rel(inverse_dynamics(m, q, qd, qdd), ref) < 1e-8
+                assert _rel(mass_matrix(m, q), pybullet.calculateMassMatrix(body, q.tolist(), physicsClientId=client)) < 1e-8
+                for i, value in enumerate(q):
+                    pybullet.resetJointState(body, 2 * i, value, physicsClientId=client)
+                lin, ang = pybullet.calculateJacobian(body, tool_link, [0, 0, 0], q.tolist(), [0.0] * 6,
+                                                      [0.0] * 6, physicsClientId=client)
+                assert geometric_jacobian(m, q) == pytest.approx(np.vstack([lin, ang]), abs=1e-9)
+        finally:
+            pybullet.disconnect(client)
