@@ -195,6 +195,48 @@ singularity:
   arm_det_min: 1.0e-3
   wrist_det_min: 1.0e-2
 
+# The control PC (001 §7, §8, §9.3): 400 Hz loop, the seed's gains and supervision limits.
+control:
+  rate: 400.0                      # Hz, INTime real-time loop (§8)
+  hand_tuned:                      # the default gains, used in simulation and on the robot
+    kp: [1100.0, 1050.0, 1050.0, 1100.0, 1050.0, 1050.0]    # 1/s^2, (9.6)
+    kv: [25.0, 25.0, 25.0, 25.0, 25.0, 25.0]                # 1/s, (9.7)
+  response_time: 0.2               # s, method 2 (7.17): Kp 559.32, Kv 47.30 (9.3)-(9.5)
+  natural_frequency: 23.65         # rad/s, method 1 (7.10): same double pole as Tr = 0.2 s
+  pid_response_time: 0.2           # s, triple pole of the PID variants (7.19)-(7.20)
+  integral_limit: 50.0             # rad/s^2, largest integral contribution (anti-windup)
+  max_data_age: 0.0075             # s, board data older than 3 periods stops a move
+
+# Named joint configurations (DH angles, rad).
+poses:
+  reference_start: [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]   # (3.91), table 10.1
+
+# Named moves. A move starts from the arm's current configuration; `start` is where `umis up`
+# puts the plant before it (the seed's initial conditions, 9.1). Times: s from the start.
+moves:
+  reference:                       # table 8.1: 20 cm along -X in 4 s, orientation kept
+    type: cartesian
+    start: reference_start
+    translations: [[-0.2, 0.0, 0.0]]
+    times: [4.0]
+  reference_bounded_deviation:     # the same line from Taylor's knots, epsilon 0.1 mm (§8.2.2)
+    type: cartesian
+    start: reference_start
+    translations: [[-0.2, 0.0, 0.0]]
+    times: [4.0]
+    method: bounded_deviation
+    tolerance: 1.0e-4
+  reference_joint:                 # joint space to the end of the reference move (table 10.1)
+    type: joint
+    start: reference_start
+    positions: [[3.0355, 1.6388, -0.6859, -0.1032, 2.4934, 1.6193]]
+    times: [4.0]
+  wrist_wave:                      # via points: wrist out and back, continuous velocity/acceleration
+    type: joint
+    start: reference_start
+    positions: [[2.9677, 2.0966, -1.0120, 0.2, 2.3, 2.2], [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]]
+    times: [1.5, 3.0]
+
 assumptions:
   joints.*.drive.encoder_counts_per_rev: >-
     The seed names Netzer absolute hollow-shaft encoders read over BiSS but gives no
@@ -219,6 +261,14 @@ assumptions:
     which keeps every reference pose of the seed (3.91, table 10.1) inside the limits.
   tool.rpy: >-
     The seed gives only the tool offset along z_6 (0.11518 m); no rotation is assumed.
+  control.pid_response_time: >-
+    The seed documents the PID variant (7.18) but gives no gains; the same 0.2 s as (9.3).
+    The independent PID baseline (10.4.3) uses it too, scaled by each axis's inertia M_ii
+    at the start of the run (the seed gives no baseline gains either).
+  control.integral_limit: >-
+    Not in the seed (it rejects the PID variant for wind-up, 7.4); a clamp we chose.
+  control.max_data_age: >-
+    Not in the seed; three controller periods.
   singularity: >-
     The seed detects singularities (4.33, 4.34) without giving a threshold; these margins
     are ours (det J11 of UMIS is about 0.2 m^3 in its work space; det J22 = sin(theta_5)).

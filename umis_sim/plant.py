@@ -129,9 +129,13 @@ class Plant:
         force = np.where(moving_neg, k[:, 1] + k[:, 3] * -qd, k[:, 0] + k[:, 2] * qd)
         target = np.zeros(self.dof)
         opt = self.options
-        above, below = q > self._upper, q < self._lower
-        target = np.where(above, -opt.stop_stiffness * (q - self._upper), target)
-        target = np.where(below, opt.stop_stiffness * (self._lower - q), target)
+        # one-sided stops: past a limit and not already returning faster than the stop would
+        back_from_upper = -opt.stop_stiffness * (q - self._upper)
+        back_from_lower = opt.stop_stiffness * (self._lower - q)
+        above = (q > self._upper) & (qd > back_from_upper)
+        below = (q < self._lower) & (qd < back_from_lower)
+        target = np.where(above, back_from_upper, target)
+        target = np.where(below, back_from_lower, target)
         force = np.where(above | below, opt.stop_torque, force)
         engaged = brakes & self._has_brake
         target = np.where(engaged, 0.0, target)

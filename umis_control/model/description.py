@@ -19,8 +19,8 @@ from .errors import DescriptionError
 
 __all__ = [
     'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
-    'SingularityThresholds', 'RobotDescription', 'load_description', 'parse_description',
-    'default_description_path',
+    'SingularityThresholds', 'ControlSettings', 'NamedMove', 'RobotDescription',
+    'load_description', 'parse_description', 'default_description_path',
 ]
 
 SCHEMA_VERSION = 1
@@ -123,6 +123,32 @@ class SingularityThresholds:
 
 
 @dataclass(frozen=True)
+class ControlSettings:
+    """The control PC's settings (001 §7, §8, §9.3): rate, gains, supervision."""
+    rate: float = 400.0                       # Hz, the real-time loop
+    hand_tuned_kp: tuple = ()                 # 1/s^2 per axis, (9.6)
+    hand_tuned_kv: tuple = ()                 # 1/s per axis, (9.7)
+    response_time: float = 0.2                # s, method 2 (7.17), (9.3)
+    natural_frequency: float = 23.65          # rad/s, method 1 (7.10)
+    pid_response_time: float = 0.2            # s, triple pole (7.19)-(7.20)
+    integral_limit: float = 50.0              # rad/s^2, PID variant's integral contribution
+    max_data_age: float = 0.0075              # s of sim time: older board data stops a move
+
+
+@dataclass(frozen=True)
+class NamedMove:
+    """A move of the config: joint targets or tool poses (absolute or relative), with times."""
+    name: str
+    kind: str                                 # 'joint' or 'cartesian'
+    start: Optional[tuple]                    # joint angles the arm starts from (or None)
+    targets: tuple                            # joint vectors, or tool poses x y z phi theta psi
+    relative: bool                            # cartesian: targets are translations of the start
+    times: tuple                              # s from the start of the move, one per target
+    method: str = 'ik'                        # cartesian: 'ik' or 'bounded_deviation'
+    tolerance: float = 1e-4                   # m, bounded deviation
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     name: str
     description: str
@@ -134,6 +160,23 @@ class RobotDescription:
     singularity: SingularityThresholds
     assumptions: dict
     source: str
+    control: ControlSettings = ControlSettings()
+    poses: tuple = ()                         # (name, joint angles) pairs
+    moves: tuple = ()                         # NamedMove
+
+    def pose(self, name: str) -> tuple:
+        for n, q in self.poses:
+            if n == name:
+                return q
+        raise KeyError(f'{self.source}: poses: no pose named {name!r} '
+                       f'(known: {", ".join(n for n, _ in self.poses) or "none"})')
+
+    def move(self, name: str) -> 'NamedMove':
+        for m in self.moves:
+            if m.name == name:
+                return m
+        raise KeyError(f'{self.source}: moves: no move named {name!r} '
+                       f'(known: {", ".join(m.name for m in self.moves) or "none"})')
 
     @property
     def dof(self) -> int:
@@ -264,7 +307,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     r = _Reader(source)
     top = r.mapping(data, '<file>' if not isinstance(data, dict) else '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
                                'singularity'},
-                    {'description', 'payload', 'assumptions'})
+                    {'description', 'payload', 'assumptions', 'control', 'poses', 'moves'})
     if type(top['schema_version']) is not int or top['schema_version'] != SCHEMA_VERSION:
         r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
     name = r.string(top['name'], 'name')
@@ -316,10 +359,90 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
         if not _path_exists(top, str(key_path)):
             r.fail(f'assumptions.{key_path}', 'names a key that is not in the file')
 
+    dof = len(joints)
+    control = _parse_control(r, top['control'], dof) if 'control' in top else \
+        ControlSettings(hand_tuned_kp=(1100.0, 1050.0, 1050.0, 1100.0, 1050.0, 1050.0)[:dof],
+                        hand_tuned_kv=(25.0,) * dof)
+    poses = _parse_poses(r, top.get('poses', {}) or {}, dof)
+    moves = _parse_moves(r, top.get('moves', {}) or {}, dof, dict(poses))
+
     return RobotDescription(name=name, description=description, gravity=gravity,
                             joints=joints, links=links, tool=tool, payload=payload,
                             singularity=singularity, assumptions=dict(assumptions),
-                            source=source)
+                            source=source, control=control, poses=poses, moves=moves)
+
+
+def _parse_control(r: _Reader, raw: Any, dof: int) -> ControlSettings:
+    keys = {'rate', 'hand_tuned', 'response_time', 'natural_frequency', 'pid_response_time',
+            'integral_limit', 'max_data_age'}
+    c = r.mapping(raw, 'control', {'rate', 'hand_tuned'}, keys)
+    h = r.mapping(c['hand_tuned'], 'control.hand_tuned', {'kp', 'kv'})
+    kp = r.vector(h['kp'], 'control.hand_tuned.kp', dof)
+    kv = r.vector(h['kv'], 'control.hand_tuned.kv', dof)
+    for key, vec in (('kp', kp), ('kv', kv)):
+        for i, v in enumerate(vec):
+            if v < 0:
+                r.fail(f'control.hand_tuned.{key}[{i}]', f'must not be negative, got {v!r}')
+    values = {k: r.number(c[k], f'control.{k}', positive=True)
+              for k in keys - {'hand_tuned'} if k in c}
+    settings = ControlSettings(hand_tuned_kp=kp, hand_tuned_kv=kv, **values)
+    if settings.max_data_age < 1.0 / settings.rate:
+        r.fail('control.max_data_age', f'must be at least one control period '
+               f'({1.0 / settings.rate:g} s), got {settings.max_data_age!r}')
+    return settings
+
+
+def _parse_poses(r: _Reader, raw: Any, dof: int) -> tuple:
+    if not isinstance(raw, dict):
+        r.fail('poses', 'must be a mapping of name -> joint angles (rad)')
+    return tuple((_check_name(r, str(name), f'poses.{name}'), r.vector(q, f'poses.{name}', dof))
+                 for name, q in raw.items())
+
+
+def _parse_moves(r: _Reader, raw: Any, dof: int, poses: dict) -> tuple:
+    if not isinstance(raw, dict):
+        r.fail('moves', 'must be a mapping of name -> move')
+    moves = []
+    for name, m in raw.items():
+        key = f'moves.{name}'
+        _check_name(r, str(name), key)
+        m = r.mapping(m, key, {'type', 'times'},
+                      {'start', 'positions', 'poses', 'translations', 'method', 'tolerance'})
+        kind = m['type']
+        if kind not in ('joint', 'cartesian'):
+            r.fail(f'{key}.type', f"must be 'joint' or 'cartesian', got {kind!r}")
+        start = None
+        if 'start' in m:
+            s = m['start']
+            if isinstance(s, str):
+                if s not in poses:
+                    r.fail(f'{key}.start', f'names no pose of `poses` ({s!r})')
+                start = poses[s]
+            else:
+                start = r.vector(s, f'{key}.start', dof)
+        if not isinstance(m['times'], list) or not m['times']:
+            r.fail(f'{key}.times', 'must be a non-empty list of times (s from the start)')
+        times = tuple(r.number(t, f'{key}.times[{i}]', positive=True) for i, t in enumerate(m['times']))
+        if any(b <= a for a, b in zip(times, times[1:])):
+            r.fail(f'{key}.times', f'must be strictly increasing, got {list(times)}')
+        allowed = {'joint': ('positions',), 'cartesian': ('poses', 'translations')}[kind]
+        given = [k for k in ('positions', 'poses', 'translations') if k in m]
+        if len(given) != 1 or given[0] not in allowed:
+            r.fail(key, f"a {kind} move needs exactly one of {', '.join(allowed)}, got "
+                   f"{', '.join(given) or 'none'}")
+        field = given[0]
+        length = {'positions': dof, 'poses': 6, 'translations': 3}[field]
+        items = m[field]
+        if not isinstance(items, list) or len(items) != len(times):
+            r.fail(f'{key}.{field}', f'must be a list of {len(times)} entries, one per time')
+        targets = tuple(r.vector(v, f'{key}.{field}[{i}]', length) for i, v in enumerate(items))
+        method = m.get('method', 'ik')
+        if method not in ('ik', 'bounded_deviation'):
+            r.fail(f'{key}.method', f"must be 'ik' or 'bounded_deviation', got {method!r}")
+        tolerance = r.number(m.get('tolerance', 1e-4), f'{key}.tolerance', positive=True)
+        moves.append(NamedMove(str(name), kind, start, targets, field == 'translations',
+                               times, method, tolerance))
+    return tuple(moves)
 
 
 _NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
