@@ -17,6 +17,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
     ],
     # Plain PyPI dependencies. The ROS 2 wheels are the `ros` extra: users of a full ROS
     # install (colcon) have rclpy and the messages from their distribution instead.
@@ -43,6 +44,8 @@ setup(
             'plant = umis_sim.plant_node:main',
             'joint_board = umis_sim.joint_board_node:main',
             'joint_boards = umis_sim.joint_board_node:main_all',
+            'controller = umis_control.controller_node:main',
+            'trajectory = umis_control.trajectory_node:main',
         ],
     },
 )

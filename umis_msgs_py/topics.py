@@ -16,6 +16,24 @@ PLANT_JOINT_STATES = '/umis/plant/joint_states'
 # controller -> boards: torque command per joint (sensor_msgs/JointState, names + effort)
 EFFORT_COMMAND = '/umis/effort_command'
 
+# trajectory node: goals in, the reference stream and the status out
+JOINT_GOAL = '/umis/trajectory/joint_goal'            # trajectory_msgs/JointTrajectory
+POSE_GOAL = '/umis/trajectory/pose_goal'              # geometry_msgs/PoseStamped
+CARTESIAN_GOAL = '/umis/trajectory/cartesian_goal'    # trajectory_msgs/MultiDOFJointTrajectory
+NAMED_GOAL = '/umis/trajectory/named_goal'            # std_msgs/String: a move of the config
+# the sample at header.stamp (points[0]) and the move's last point (points[1])
+REFERENCE = '/umis/trajectory/reference'              # trajectory_msgs/JointTrajectory
+REFERENCE_TOOL_POSE = '/umis/trajectory/tool_pose'    # geometry_msgs/PoseStamped, desired
+TRAJECTORY_STATUS = '/umis/trajectory/status'         # diagnostic_msgs/DiagnosticArray
+
+# controller: what it measured (from the boards), its error, the tool pose, its status
+CONTROLLER_JOINT_STATES = '/umis/controller/joint_states'     # JointState, effort = command
+CONTROLLER_TRACKING_ERROR = '/umis/controller/tracking_error' # JointState: q_d - q, qd_d - qd
+CONTROLLER_TOOL_POSE = '/umis/controller/tool_pose'           # geometry_msgs/PoseStamped
+CONTROLLER_STATUS = '/umis/controller/status'                 # diagnostic_msgs/DiagnosticArray
+
+BASE_FRAME = 'base_link'
+
 
 def board_namespace(axis: int) -> str:
     return f'/umis/joint_board_{axis}'
@@ -42,6 +60,10 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+# status topics: late subscribers get the last few (transient local)
+STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
@@ -53,3 +75,59 @@ def stamp_to_ns(stamp) -> int:
 
 def set_stamp(stamp, ns: int):
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def set_pose(pose, T):
+    """Fill a geometry_msgs/Pose from a 4x4 transform (quaternion x y z w)."""
+    import numpy as np
+    R = T[:3, :3]
+    w = 0.5 * np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2]))
+    x = 0.5 * np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2]))
+    y = 0.5 * np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2]))
+    z = 0.5 * np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2]))
+    x = np.copysign(x, R[2, 1] - R[1, 2])
+    y = np.copysign(y, R[0, 2] - R[2, 0])
+    z = np.copysign(z, R[1, 0] - R[0, 1])
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in T[:3, 3])
+    pose.orientation.x, pose.orientation.y = float(x), float(y)
+    pose.orientation.z, pose.orientation.w = float(z), float(w)
+
+
+def pose_to_matrix(position, orientation):
+    """4x4 transform from a position and a quaternion (x y z w); the quaternion is normalised.
+
+    Raises ValueError for a non-finite value or a zero quaternion.
+    """
+    import numpy as np
+    p = np.array([position.x, position.y, position.z], dtype=float)
+    q = np.array([orientation.x, orientation.y, orientation.z, orientation.w], dtype=float)
+    if not (np.isfinite(p).all() and np.isfinite(q).all()):
+        raise ValueError('pose: position and orientation must be finite')
+    norm = np.linalg.norm(q)
+    if norm < 1e-9:
+        raise ValueError('pose: the orientation quaternion is zero')
+    x, y, z, w = q / norm
+    T = np.eye(4)
+    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = p
+    return T
+
+
+def duration_to_s(d) -> float:
+    return int(d.sec) + int(d.nanosec) * 1e-9
+
+
+def set_duration(d, seconds: float):
+    ns = int(round(seconds * 1e9))
+    d.sec, d.nanosec = divmod(ns, 1_000_000_000)
+
+
+def level_of(status) -> int:
+    """A DiagnosticStatus level as an int (rclpy gives the byte constants as bytes)."""
+    lv = status.level
+    return int.from_bytes(lv, 'little') if isinstance(lv, (bytes, bytearray)) else int(lv)
+
+
+LEVEL_ERROR = 2

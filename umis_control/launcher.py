@@ -1,0 +1,363 @@
+"""Start the whole graph from a config, run a named move, shut down cleanly (`umis up`).
+
+:class:`Graph` starts the plant, the joint boards, the controller and the trajectory node as
+processes (``python -m`` of their modules: works for pip and colcon installs alike), waits
+until every node is on the graph and the controller is holding, and ends every process it
+started, by PID (SIGINT, then SIGTERM, then SIGKILL). :class:`Monitor` is the launcher's own
+node: it publishes goals and records what the graph publishes, for the summary and tables.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+__all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
+
+NODE_NAMES = ('plant', 'controller', 'trajectory')
+
+
+class GraphError(RuntimeError):
+    """The graph could not be started or did not answer; the message says which node."""
+
+
+@dataclass
+class GraphOptions:
+    config: str = ''
+    law: str = 'computed_torque'
+    gains: str = 'hand_tuned'
+    friction_compensation: str = 'coulomb'
+    mode: str = 'lockstep'
+    friction: bool = True
+    gravity: bool = True
+    payload_mass: float = 0.0
+    perturbation_percent: float = 0.0
+    perturbation_seed: int = 0
+    ideal_sensing: bool = False
+    separate_boards: bool = False
+    initial_positions: Optional[tuple] = None
+    extra_board_params: dict = field(default_factory=dict)
+    extra_plant_params: dict = field(default_factory=dict)
+    log_dir: str = ''
+
+
+def _ros_args(params: dict) -> list:
+    args = ['--ros-args']
+    for k, v in params.items():
+        if isinstance(v, bool):
+            v = 'true' if v else 'false'
+        elif isinstance(v, (list, tuple)):
+            v = '[' + ', '.join(f"'{x}'" if isinstance(x, str) else repr(float(x)) for x in v) + ']'
+        args += ['-p', f'{k}:={v}']
+    return args
+
+
+class Graph:
+    """The emulated UMIS stack as child processes. Use as a context manager."""
+
+    def __init__(self, options: GraphOptions, env: Optional[dict] = None):
+        self.options = options
+        self.env = dict(env if env is not None else os.environ)
+        self.procs = {}
+        self.log_dir = options.log_dir or tempfile.mkdtemp(prefix='umis_run_')
+        os.makedirs(self.log_dir, exist_ok=True)
+        self._logs = []
+
+    def _start(self, name: str, module: str, params: dict, extra=()):
+        log = open(os.path.join(self.log_dir, f'{name}.log'), 'w')
+        self._logs.append(log)
+        cmd = [sys.executable, '-m', module, *extra] + _ros_args(params)
+        self.procs[name] = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT)
+
+    def start(self):
+        o = self.options
+        from umis_msgs_py import topics
+        common = {'config': o.config} if o.config else {}
+        plant = dict(common, mode=o.mode, friction=o.friction, gravity=o.gravity,
+                     payload_mass=float(o.payload_mass),
+                     perturbation_percent=float(o.perturbation_percent),
+                     perturbation_seed=int(o.perturbation_seed),
+                     required_publishers=[topics.EFFORT_COMMAND, topics.REFERENCE])
+        if o.initial_positions is not None:
+            plant['initial_positions'] = list(o.initial_positions)
+        plant.update(o.extra_plant_params)
+        boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, **o.extra_board_params)
+        if o.separate_boards:
+            from umis_control.model import load_description
+            for axis in range(1, load_description(o.config or None).dof + 1):
+                self._start(f'joint_board_{axis}', 'umis_sim.joint_board_node', dict(boards, axis=axis))
+        else:
+            self._start('joint_boards', 'umis_sim.joint_board_node', boards, ['--all'])
+        self._start('controller', 'umis_control.controller_node',
+                    dict(common, law=o.law, gains=o.gains, mode=o.mode,
+                         friction_compensation=o.friction_compensation))
+        self._start('trajectory', 'umis_control.trajectory_node', dict(common))
+        self._start('plant', 'umis_sim.plant_node', plant)
+
+    def expected_nodes(self) -> list:
+        from umis_control.model import load_description
+        dof = load_description(self.options.config or None).dof
+        return list(NODE_NAMES) + [f'joint_board_{a}' for a in range(1, dof + 1)]
+
+    def check_alive(self):
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                raise GraphError(f'{name} exited with code {p.returncode}: {self.log_tail(name)}')
+
+    def log_tail(self, name: str, chars: int = 1500) -> str:
+        for f in self._logs:
+            f.flush()
+        try:
+            with open(os.path.join(self.log_dir, f'{name}.log')) as f:
+                return f.read()[-chars:].strip()
+        except OSError:
+            return ''
+
+    def stop(self, timeout: float = 10.0):
+        """End every process this graph started, by PID: SIGINT, SIGTERM, SIGKILL."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            deadline = time.monotonic() + timeout
+            for p in self.procs.values():
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+            alive = [p for p in self.procs.values() if p.poll() is None]
+            if not alive:
+                break
+            for p in alive:
+                p.send_signal(sig)
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.wait(timeout=5)
+        for f in self._logs:
+            f.close()
+        self._logs = []
+
+    def __enter__(self):
+        self.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+
+@dataclass
+class MoveRecord:
+    """What the graph published around one goal (arrays by controller cycle, sim time)."""
+    goal: str
+    state: str                      # succeeded, aborted, rejected, timeout
+    reason: str
+    statuses: list                  # (sim time, state, reason, values) of the trajectory node
+    controller_events: list         # (sim time, event, reason)
+    start_time: float = float('nan')
+    duration: float = float('nan')
+    times: np.ndarray = None        # controller cycles
+    q_measured: np.ndarray = None
+    error: np.ndarray = None        # q_d - q (board data)
+    effort: np.ndarray = None
+    q_true: np.ndarray = None       # plant, at the same instants
+    ref_times: np.ndarray = None
+    tool_desired: np.ndarray = None  # (K, 4, 4) reference stream
+    info: dict = field(default_factory=dict)
+
+
+class Monitor:
+    """The launcher's node: waits for the graph, sends goals, records the topics."""
+
+    def __init__(self, node_name: str = 'launcher'):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.experimental.events_executor import EventsExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import String
+        from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
+        from umis_msgs_py import topics
+        self.topics = topics
+        if not rclpy.ok():
+            rclpy.init(args=[])
+            self._owns_context = True
+        else:
+            self._owns_context = False
+        self.node = rclpy.create_node(node_name, namespace='/umis')
+        self.executor = EventsExecutor()
+        self.executor.add_node(self.node)
+        self.recording = False
+        self.data = {'measured': {}, 'error': {}, 'true': {}, 'tool': {}}
+        self.statuses, self.controller_events = [], []
+        n = self.node
+        qos = topics.CONTROL_QOS
+        n.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
+                              lambda m: self._rec('measured', m, (m.position, m.effort)), qos)
+        n.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
+                              lambda m: self._rec('error', m, (m.position,)), qos)
+        n.create_subscription(JointState, topics.PLANT_JOINT_STATES,
+                              lambda m: self._rec('true', m, (m.position,)), qos)
+        n.create_subscription(PoseStamped, topics.REFERENCE_TOOL_POSE,
+                              lambda m: self._rec('tool', m, (m.pose,)), qos)
+        n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
+        n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
+        self.pub_named = n.create_publisher(String, topics.NAMED_GOAL, 10)
+        self.pub_joint = n.create_publisher(JointTrajectory, topics.JOINT_GOAL, 10)
+        self.pub_pose = n.create_publisher(PoseStamped, topics.POSE_GOAL, 10)
+        self.pub_cartesian = n.create_publisher(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, 10)
+        self.last_measured_time = -1.0
+        self.last_true = None
+
+    def _rec(self, kind, msg, fields):
+        t = self.topics.stamp_to_ns(msg.header.stamp)
+        if kind == 'measured':
+            self.last_measured_time = t * 1e-9
+        if kind == 'true':
+            self.last_true = (t * 1e-9, np.array(msg.position))
+        if self.recording:
+            if kind == 'tool':
+                p = fields[0]
+                self.data[kind][t] = self.topics.pose_to_matrix(p.position, p.orientation)
+            else:
+                self.data[kind][t] = [np.array(f) for f in fields]
+
+    @staticmethod
+    def _values(st):
+        return {kv.key: kv.value for kv in st.values}
+
+    def _on_status(self, msg):
+        for st in msg.status:
+            v = self._values(st)
+            self.statuses.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
+                                  v.get('state', ''), v.get('reason', ''), v))
+
+    def _on_controller(self, msg):
+        for st in msg.status:
+            v = self._values(st)
+            if v.get('event'):
+                self.controller_events.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
+                                               v['event'], v.get('reason', '')))
+
+    def spin(self, seconds: float):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=min(0.02, max(0.001, end - time.monotonic())))
+
+    def spin_until(self, predicate, timeout: float, graph: Optional[Graph] = None, what: str = ''):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+            if graph is not None:
+                graph.check_alive()
+        if predicate():
+            return True
+        raise GraphError(f'timed out after {timeout:g} s waiting for {what}')
+
+    def wait_for_graph(self, graph: Graph, timeout: float = 90.0, hold: float = 0.5):
+        """Every node on the graph, sim time running, the controller holding for ``hold`` s."""
+        expected = set(graph.expected_nodes())
+        def nodes_up():
+            names = {n for n, ns in self.node.get_node_names_and_namespaces() if ns == '/umis'}
+            self._missing = expected - names
+            return not self._missing
+        try:
+            self.spin_until(nodes_up, timeout, graph, 'the nodes to appear')
+            self.spin_until(lambda: self.last_measured_time >= hold, timeout, graph,
+                            f'the controller to hold for {hold} s of sim time')
+        except GraphError as exc:
+            raise GraphError(f'{exc} (missing: {sorted(getattr(self, "_missing", []))}; '
+                             f'logs in {graph.log_dir})') from None
+
+    # --- goals ---------------------------------------------------------------------------
+    def send_named(self, name: str):
+        from std_msgs.msg import String
+        self.pub_named.publish(String(data=name))
+
+    def send_joint(self, joint_names, points, times):
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+        msg = JointTrajectory(joint_names=list(joint_names))
+        for q, t in zip(points, times):
+            p = JointTrajectoryPoint(positions=[float(x) for x in q])
+            self.topics.set_duration(p.time_from_start, t)
+            msg.points.append(p)
+        self.pub_joint.publish(msg)
+
+    def send_pose(self, T, frame_id: str = 'base_link'):
+        from geometry_msgs.msg import PoseStamped
+        msg = PoseStamped()
+        msg.header.frame_id = frame_id
+        self.topics.set_pose(msg.pose, np.asarray(T))
+        self.pub_pose.publish(msg)
+
+    def run_goal(self, send, label: str, graph: Optional[Graph] = None, settle: float = 0.5,
+                 timeout: float = 120.0, on_executing=None) -> MoveRecord:
+        """Send a goal, record until it ends (+ ``settle`` s of sim time), return the record."""
+        for k in self.data:
+            self.data[k] = {}
+        first_status = len(self.statuses)
+        first_event = len(self.controller_events)
+        self.recording = True
+        send()
+        final = {}
+        def ended():
+            for _, state, reason, v in self.statuses[first_status:]:
+                if state == 'executing' and on_executing is not None and not final.get('hooked'):
+                    final['hooked'] = True
+                    on_executing()
+                if state in ('succeeded', 'aborted', 'rejected'):
+                    final.update(state=state, reason=reason)
+                    return True
+            return False
+        try:
+            self.spin_until(ended, timeout, graph, f'the end of goal {label}')
+        except GraphError:
+            final.update(state='timeout', reason=f'no result within {timeout:g} s')
+        end_sim = self.last_measured_time
+        if final['state'] != 'rejected':
+            self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
+                            'the settling time')
+        else:
+            self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
+                            'the settling time')
+        self.recording = False
+        statuses = self.statuses[first_status:]
+        rec = MoveRecord(label, final['state'], final['reason'], statuses,
+                         self.controller_events[first_event:])
+        for _, state, _, v in statuses:
+            if state == 'accepted':
+                rec.start_time = float(v.get('start_time', 'nan'))
+                rec.duration = float(v.get('duration', 'nan'))
+                rec.info = v
+        self._assemble(rec)
+        return rec
+
+    def _assemble(self, rec: MoveRecord):
+        common = sorted(set(self.data['measured']) & set(self.data['error']))
+        if common:
+            rec.times = np.array(common) * 1e-9
+            rec.q_measured = np.array([self.data['measured'][t][0] for t in common])
+            rec.effort = np.array([self.data['measured'][t][1] for t in common])
+            rec.error = np.array([self.data['error'][t][0] for t in common])
+            true = self.data['true']
+            if all(t in true for t in common):
+                rec.q_true = np.array([true[t][0] for t in common])
+        if self.data['tool']:
+            ts = sorted(self.data['tool'])
+            rec.ref_times = np.array(ts) * 1e-9
+            rec.tool_desired = np.array([self.data['tool'][t] for t in ts])
+
+    def close(self):
+        import rclpy
+        self.node.destroy_node()
+        if self._owns_context:
+            rclpy.try_shutdown()

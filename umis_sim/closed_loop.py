@@ -1,0 +1,112 @@
+"""The whole loop in one process, without ROS: plant, boards, supervisor and law.
+
+The same cores as the node graph (:mod:`umis_sim.plant`, :mod:`umis_sim.board`,
+:mod:`umis_control.control`), stepped in the order the lockstep graph runs them: at cycle k
+each board takes the plant's encoder samples, reports, drives the cycle with the command
+answering report k-1 (``command_latency_cycles`` 1; cycle 0 waits for its own command),
+then latches the controller's command for report k. Used to check the graph against an
+independent in-process run, to sweep options fast (perturbation studies) and in tests.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from umis_control.control import ReferenceSample, Supervisor, build_law
+from umis_control.model import RobotDescription, forward_kinematics, gravity_torque
+from umis_control.model.robot import RobotModel
+from umis_control.trajectory import Trajectory
+from umis_sim.board import BoardConfig, JointBoard
+from umis_sim.plant import Plant, PlantOptions
+
+__all__ = ['ClosedLoopRun', 'run_closed_loop', 'make_boards']
+
+
+@dataclass
+class ClosedLoopRun:
+    times: np.ndarray          # (K,) s, cycle instants
+    q_true: np.ndarray         # (K, n) plant positions at the cycle instants
+    q_measured: np.ndarray     # (K, n) boards' reports
+    q_desired: np.ndarray      # (K, n)
+    effort: np.ndarray         # (K, n) commanded
+    tool_true: np.ndarray      # (K, 3) tool point of the plant
+    tool_desired: np.ndarray   # (K, 3)
+    tracking: np.ndarray       # (K,) bool, a move sample was tracked
+    modes: list
+
+
+def make_boards(description: RobotDescription, periods_per_cycle=5, ideal_sensing=False,
+                phase_offsets=None, watchdog_timeout=0.010, reject_factor=2.0):
+    boards = []
+    for i, j in enumerate(description.joints):
+        boards.append(JointBoard(BoardConfig(
+            joint_name=j.name, effort_limit=j.limits.effort,
+            reject_above=reject_factor * j.limits.effort_peak,
+            counts_per_rev=j.drive.encoder_counts_per_rev, has_brake=j.drive.brake,
+            periods_per_cycle=periods_per_cycle, watchdog_timeout=watchdog_timeout,
+            phase_offset=(phase_offsets[i] if phase_offsets else 0), ideal_sensing=ideal_sensing)))
+    return boards
+
+
+def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
+                    plant_options: PlantOptions, law: str = 'computed_torque',
+                    gains: str = 'hand_tuned', friction_compensation: str = 'coulomb',
+                    ideal_sensing: bool = False, start_time: float = 0.5,
+                    settle_after: float = 0.5) -> ClosedLoopRun:
+    """Hold, run ``trajectory`` from ``start_time`` (s), hold ``settle_after`` s more."""
+    model = RobotModel.from_description(description)
+    period = trajectory.period
+    n_per = int(round(period / plant_options.time_step))
+    plant = Plant(description, plant_options)
+    try:
+        boards = make_boards(description, n_per, ideal_sensing)
+        s = plant.read()
+        law_obj = build_law(model, law, gains, period, friction_compensation, q_start=s.positions)
+        sup = Supervisor(law_obj, lambda q: gravity_torque(model, q))
+        pos = np.tile(s.positions, (n_per, 1))
+        vel = np.tile(s.velocities, (n_per, 1))
+        first = int(round(start_time / period))
+        n_cycles = first + len(trajectory) + int(round(settle_after / period))
+        end_time = start_time + trajectory.duration
+        rec = {k: [] for k in ('t', 'qt', 'qm', 'qd', 'tau', 'pt', 'pd', 'trk', 'mode')}
+        n = model.dof
+        for k in range(n_cycles):
+            t = k * period
+            reports = [b.process_samples(pos[:, i], vel[:, i]) for i, b in enumerate(boards)]
+            q_m = np.array([r.position for r in reports])
+            qd_m = np.array([r.velocity for r in reports])
+            i = k - first
+            ref = None
+            if 0 <= i < len(trajectory):
+                ref = ReferenceSample(t, trajectory.positions[i], trajectory.velocities[i],
+                                      trajectory.accelerations[i], end_time, 'move')
+            result = sup.cycle(t, q_m, qd_m, ref)
+            if k == 0:
+                for j, b in enumerate(boards):
+                    b.command(float(result.effort[j]), t)
+            outs = [b.efforts_for_next_cycle(t) for b in boards]
+            if k > 0:
+                for j, b in enumerate(boards):
+                    b.command(float(result.effort[j]), t)
+            q_true = pos[-1].copy()
+            rec['t'].append(t)
+            rec['qt'].append(q_true)
+            rec['qm'].append(q_m)
+            rec['qd'].append(result.q_desired.copy())
+            rec['tau'].append(result.effort.copy())
+            rec['pt'].append(forward_kinematics(model, q_true)[-1][:3, 3].copy())
+            rec['pd'].append(trajectory.tool_poses[i][:3, 3].copy() if ref is not None
+                             else forward_kinematics(model, result.q_desired)[-1][:3, 3].copy())
+            rec['trk'].append(ref is not None)
+            rec['mode'].append(result.mode)
+            efforts = np.array([o.efforts for o in outs]).T          # (n_per, n)
+            brakes = np.array([o.brake[-1] for o in outs], dtype=bool)
+            for p in range(n_per):
+                st = plant.step(efforts[p], brakes)
+                pos[p], vel[p] = st.positions, st.velocities
+        return ClosedLoopRun(np.array(rec['t']), np.array(rec['qt']), np.array(rec['qm']),
+                             np.array(rec['qd']), np.array(rec['tau']), np.array(rec['pt']),
+                             np.array(rec['pd']), np.array(rec['trk']), rec['mode'])
+    finally:
+        plant.close()
