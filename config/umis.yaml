@@ -235,7 +235,7 @@ moves:
     type: joint
     start: reference_start
     positions: [[2.9677, 2.0966, -1.0120, 0.2, 2.3, 2.2], [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]]
-    times: [1.5, 3.0]
+    times: [2.0, 4.0]
 
 assumptions:
   joints.*.drive.encoder_counts_per_rev: >-

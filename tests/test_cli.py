@@ -86,7 +86,7 @@ def test_urdf_written_and_loadable(tmp_path, capsys):
 
 
 def test_demo_json(capsys):
-    code, out, _ = run(capsys, 'demo', '--json')
+    code, out, _ = run(capsys, 'pose-report', '--json')
     assert code == 0
     report = json.loads(out)
     assert report['ik_of_3_90']['max_difference_to_seed'] < 2e-4

@@ -1,7 +1,8 @@
 """The `umis` command line: one entry point, one subcommand per job.
 
-Exit codes: 0 success, 2 bad input (arguments, description file), 3 no solution (a pose out
-of reach or outside the joint limits).
+Exit codes: 0 success, 1 the move did not succeed (rejected, aborted), 2 bad input
+(arguments, description file), 3 no solution (a pose out of reach or outside the joint
+limits), 4 the graph did not start or a node died.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from .model.urdf import write_urdf, urdf_string
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
+EXIT_GRAPH = 4          # the graph did not start or a node died
 
 # Seed 001 section 3.4 and tables 8.1 / 10.1: the reference pose and its joints.
 REFERENCE_POSE = (-0.5890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140)   # (3.90)
@@ -178,13 +180,84 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=cmd_urdf)
 
-    p = sub.add_parser('demo', help="the main job: the model's answers for the reference pose")
+    p = sub.add_parser('pose-report', help="the model's answers for the seed's reference pose")
     _add_common(p)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser('up', help='start the whole graph, run a named move, shut down')
+    p.add_argument('--move', default='reference', help='a move of the config (default: reference)')
+    p.add_argument('--law', default='computed_torque',
+                   choices=['computed_torque', 'computed_torque_pid', 'independent_pid'])
+    p.add_argument('--gains', default='hand_tuned',
+                   choices=['hand_tuned', 'natural_frequency', 'response_time'])
+    p.add_argument('--friction-compensation', default='coulomb', choices=['none', 'coulomb', 'full'])
+    p.add_argument('--realtime', action='store_true', help='wall-clock paced instead of lockstep')
+    p.add_argument('--no-friction', action='store_true', help='plant without joint friction')
+    p.add_argument('--ideal-sensing', action='store_true', help='boards pass the true state')
+    p.add_argument('--perturbation', type=_finite_float, default=0.0, help='+-%% on link masses/inertias')
+    p.add_argument('--perturbation-seed', type=int, default=0)
+    p.add_argument('--payload', type=_finite_float, default=0.0, help='kg at the tool')
+    p.add_argument('--separate-boards', action='store_true', help='one process per board')
+    p.add_argument('--log-dir', default='', help='where the nodes\' logs go (default: a temp dir)')
+    _add_common(p)
+    p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser('demo', help='the main job: the reference move, computed torque vs '
+                                    'PID, the seed\'s tables 10.1, 10.3, 10.4 and 9.1')
+    p.add_argument('--perturbation', type=_finite_float, default=10.0,
+                   help='table 9.1: +-%% on link masses and inertias (default 10)')
+    p.add_argument('--perturbation-seed', type=int, default=1)
+    _add_common(p)
+    p.set_defaults(func=cmd_demo_graph)
     return parser
 
 
+def _check_config(args):
+    from .model import load_description
+    load_description(args.config)          # bad config: fails here, before any process starts
+
+
+def cmd_up(args) -> int:
+    from .launcher import GraphOptions
+    from .run import print_up, run_move, to_json
+    _check_config(args)
+    from .model import load_description
+    try:
+        load_description(args.config).move(args.move)
+    except KeyError as exc:
+        raise CliError(str(exc).strip('"')) from None
+    options = GraphOptions(config=args.config or '', law=args.law, gains=args.gains,
+                           friction_compensation=args.friction_compensation,
+                           mode='realtime' if args.realtime else 'lockstep',
+                           friction=not args.no_friction, ideal_sensing=args.ideal_sensing,
+                           perturbation_percent=args.perturbation,
+                           perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
+                           separate_boards=args.separate_boards, log_dir=args.log_dir)
+    result = run_move(options, args.move)
+    result.pop('record', None)
+    if args.json:
+        print(to_json(result))
+    else:
+        print_up(result)
+    return 0 if result['state'] == 'succeeded' else 1
+
+
+def cmd_demo_graph(args) -> int:
+    from .run import demo, print_demo, to_json
+    _check_config(args)
+    if not 0 <= args.perturbation < 100:
+        raise CliError(f'--perturbation: must be in [0, 100) %, got {args.perturbation}')
+    progress = (lambda m: print(m, file=sys.stderr)) if args.json else print
+    result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress)
+    if args.json:
+        print(to_json(result))
+    else:
+        print_demo(result)
+    return 0
+
+
 def main(argv=None) -> int:
+    from .launcher import GraphError
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -195,9 +268,15 @@ def main(argv=None) -> int:
     except KinematicsError as exc:
         print(f'umis {args.command}: no solution: {exc}', file=sys.stderr)
         return EXIT_NO_SOLUTION
+    except GraphError as exc:
+        print(f'umis {args.command}: graph error: {exc}', file=sys.stderr)
+        return EXIT_GRAPH
     except (DescriptionError, ValueError, OSError) as exc:
         print(f'umis {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f'umis {args.command}: interrupted; every node started was stopped', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

@@ -89,9 +89,9 @@ class ControllerNode(Node):
         self.tool_msg = PoseStamped()
         self.tool_msg.header.frame_id = topics.BASE_FRAME
         self.pub_cmd = self.create_publisher(JointState, topics.EFFORT_COMMAND, topics.CONTROL_QOS)
-        self.pub_measured = self.create_publisher(JointState, topics.CONTROLLER_JOINT_STATES, topics.CONTROL_QOS)
-        self.pub_error = self.create_publisher(JointState, topics.CONTROLLER_TRACKING_ERROR, topics.CONTROL_QOS)
-        self.pub_tool = self.create_publisher(PoseStamped, topics.CONTROLLER_TOOL_POSE, topics.CONTROL_QOS)
+        self.pub_measured = self.create_publisher(JointState, topics.CONTROLLER_JOINT_STATES, topics.OBSERVED_QOS)
+        self.pub_error = self.create_publisher(JointState, topics.CONTROLLER_TRACKING_ERROR, topics.OBSERVED_QOS)
+        self.pub_tool = self.create_publisher(PoseStamped, topics.CONTROLLER_TOOL_POSE, topics.OBSERVED_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, topics.CONTROLLER_STATUS, topics.STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
         self.board_names = {f'umis/joint_board_{a}': a for a in range(1, self.dof + 1)}

@@ -198,7 +198,7 @@ class Monitor:
         self.data = {'measured': {}, 'error': {}, 'true': {}, 'tool': {}}
         self.statuses, self.controller_events = [], []
         n = self.node
-        qos = topics.CONTROL_QOS
+        qos = topics.OBSERVED_QOS
         n.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
                               lambda m: self._rec('measured', m, (m.position, m.effort)), qos)
         n.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
@@ -300,7 +300,7 @@ class Monitor:
         self.pub_pose.publish(msg)
 
     def run_goal(self, send, label: str, graph: Optional[Graph] = None, settle: float = 0.5,
-                 timeout: float = 120.0, on_executing=None) -> MoveRecord:
+                 timeout: float = 120.0, during=None) -> MoveRecord:
         """Send a goal, record until it ends (+ ``settle`` s of sim time), return the record."""
         for k in self.data:
             self.data[k] = {}
@@ -310,10 +310,9 @@ class Monitor:
         send()
         final = {}
         def ended():
+            if during is not None:
+                during(self, self.statuses[first_status:])
             for _, state, reason, v in self.statuses[first_status:]:
-                if state == 'executing' and on_executing is not None and not final.get('hooked'):
-                    final['hooked'] = True
-                    on_executing()
                 if state in ('succeeded', 'aborted', 'rejected'):
                     final.update(state=state, reason=reason)
                     return True
@@ -323,11 +322,7 @@ class Monitor:
         except GraphError:
             final.update(state='timeout', reason=f'no result within {timeout:g} s')
         end_sim = self.last_measured_time
-        if final['state'] != 'rejected':
-            self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
-                            'the settling time')
-        else:
-            self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
+        self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
                             'the settling time')
         self.recording = False
         statuses = self.statuses[first_status:]
@@ -342,15 +337,19 @@ class Monitor:
         return rec
 
     def _assemble(self, rec: MoveRecord):
-        common = sorted(set(self.data['measured']) & set(self.data['error']))
+        keys = set(self.data['measured']) & set(self.data['error'])
+        lost = len(set(self.data['measured']) ^ set(self.data['error']))
+        if self.data['true']:          # the plant's state of the same instants (the last may lag)
+            keys &= set(self.data['true'])
+        rec.info = dict(rec.info, lost_samples=lost)
+        common = sorted(keys)
         if common:
             rec.times = np.array(common) * 1e-9
             rec.q_measured = np.array([self.data['measured'][t][0] for t in common])
             rec.effort = np.array([self.data['measured'][t][1] for t in common])
             rec.error = np.array([self.data['error'][t][0] for t in common])
-            true = self.data['true']
-            if all(t in true for t in common):
-                rec.q_true = np.array([true[t][0] for t in common])
+            if self.data['true']:
+                rec.q_true = np.array([self.data['true'][t][0] for t in common])
         if self.data['tool']:
             ts = sorted(self.data['tool'])
             rec.ref_times = np.array(ts) * 1e-9

@@ -53,6 +53,11 @@ def board_reset_service(axis: int) -> str:
     return f'{board_namespace(axis)}/reset'
 
 
+def board_fault_service(axis: int) -> str:
+    """std_srvs/Trigger: put the board in fault (a drive-fault drill)."""
+    return f'{board_namespace(axis)}/inject_fault'
+
+
 # Every hot topic: reliable, keep the last 10, volatile. Lockstep needs every message.
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -60,6 +65,10 @@ CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+# topics users and recorders watch: deeper history so a busy subscriber loses nothing
+OBSERVED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
 # status topics: late subscribers get the last few (transient local)
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                         reliability=ReliabilityPolicy.RELIABLE,

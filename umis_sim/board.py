@@ -148,6 +148,11 @@ class JointBoard:
         self.rejected_commands += 1
         self.last_rejection = reason
 
+    def inject_fault(self, reason: str):
+        """Put the board in fault (a drive fault of the real board, e.g. over-temperature)."""
+        self.state = BoardState.FAULT
+        self.fault_reason = reason
+
     def reset(self) -> bool:
         """Clear a fault. The board drives again on the next valid command."""
         if self.state is not BoardState.FAULT:

@@ -88,6 +88,7 @@ class JointBoardNode(Node):
         self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
         self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
         self.create_service(Trigger, topics.board_reset_service(axis), self.on_reset)
+        self.create_service(Trigger, topics.board_fault_service(axis), self.on_inject_fault)
         self.create_timer(min(0.05, max(0.01, self.command_wait / 10.0)), self.check_wait)
         self.publish_diagnostics('started')
 
@@ -167,6 +168,15 @@ class JointBoardNode(Node):
         if response.success:
             self.last_state = self.board.state
             self.publish_diagnostics('reset')
+        return response
+
+    def on_inject_fault(self, request, response):
+        """Fault injection for tests and drills: the board faults as a real drive would."""
+        self.board.inject_fault(f'{self.joint_name}: injected fault (drive fault drill)')
+        self.get_logger().error(self.board.fault_reason)
+        self.last_state = self.board.state
+        self.publish_diagnostics(self.board.fault_reason)
+        response.success, response.message = True, self.board.fault_reason
         return response
 
     def publish_diagnostics(self, message: str):

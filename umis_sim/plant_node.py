@@ -71,7 +71,7 @@ class PlantNode(Node):
         self.joint_states.name = list(self.joint_names)
         self.clock = Clock()
         self.pub_frame = self.create_publisher(JointState, topics.PLANT_FRAME, topics.CONTROL_QOS)
-        self.pub_states = self.create_publisher(JointState, topics.PLANT_JOINT_STATES, topics.CONTROL_QOS)
+        self.pub_states = self.create_publisher(JointState, topics.PLANT_JOINT_STATES, topics.OBSERVED_QOS)
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
         for axis in range(1, self.dof + 1):

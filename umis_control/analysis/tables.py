@@ -1,0 +1,121 @@
+"""The seed's result tables from a run's signals (001 tables 9.1, 10.1, 10.2, 10.3, 10.4).
+
+Inputs are arrays by controller cycle: the boards' measured joints, the tracking error
+q_d - q, and the desired tool poses of the reference stream. As on the robot, tool errors
+are the forward kinematics of the measured joints against the desired pose; Euler angles
+are the seed's X-Y-Z angles, differences wrapped to (-pi, pi].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from umis_control.model import euler_xyz_from_rotation, forward_kinematics
+
+__all__ = ['SEED', 'MoveTables', 'move_tables', 'max_x_deviation', 'TOOL_COORDINATES']
+
+TOOL_COORDINATES = ('phi', 'theta', 'psi', 'x', 'y', 'z')
+
+# The seed's figures (001 tables 9.1, 10.1, 10.2, 10.3, 10.4).
+SEED = {
+    'table_10_1': {
+        'initial': [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645],
+        'final': [3.0355, 1.6388, -0.6859, -0.1032, 2.4934, 1.6193],
+        'steady_state_error': [0.0058, -0.0043, 0.0014, 0.0127, -0.0044, -0.0043],
+        'relative_error_percent': [8.55, 0.94, 0.43, 8.10, 3.69, 2.96],
+    },
+    'table_10_2': {'steady_state_error': {'phi': -0.0285, 'theta': -0.0025, 'psi': -0.0344,
+                                          'x': 0.0015, 'y': 0.0024, 'z': 0.0007}},
+    'table_10_3': {'computed_torque': [0.0172, 0.0157, 0.0083, 0.0245, 0.0079, 0.0172],
+                   'independent_pid': [0.0060, 0.0379, 0.0271, 0.0134, 0.0101, 0.0120]},
+    'table_10_4': {'computed_torque': {'phi': 0.0587, 'theta': 0.0057, 'psi': 0.0614,
+                                       'x': 0.0060, 'y': 0.0070, 'z': 0.0024},
+                   'independent_pid': {'phi': 0.0301, 'theta': 0.0011, 'psi': 0.0309,
+                                       'x': 0.0172, 'y': 0.0008, 'z': 0.0043}},
+    'table_9_1': {'response_time': 1.07e-3, 'hand_tuned': 1.19e-4},
+}
+
+
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _tool_coordinates(T) -> np.ndarray:
+    phi, theta, psi = euler_xyz_from_rotation(T[:3, :3])
+    return np.array([phi, theta, psi, T[0, 3], T[1, 3], T[2, 3]])
+
+
+@dataclass
+class MoveTables:
+    initial: np.ndarray                 # joint positions at the start of the move (measured)
+    final_desired: np.ndarray           # last reference sample
+    variation: np.ndarray
+    steady_state_error: np.ndarray      # q_d - q at the end of the record (table 10.1)
+    relative_error_percent: np.ndarray  # |e_ss| / |variation| (table 10.1)
+    max_joint_error: np.ndarray         # max |q_d - q| during the move (table 10.3)
+    tool_steady_state_error: dict       # desired - measured at the end (table 10.2)
+    max_tool_error: dict                # max |desired - measured| during the move (table 10.4)
+    samples: int
+
+    def as_dict(self) -> dict:
+        out = {}
+        for k, v in self.__dict__.items():
+            out[k] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+
+def move_tables(model, times, q_measured, error, ref_times, tool_desired,
+                start_time: float, duration: float) -> MoveTables:
+    """Tables 10.1-10.4 of one move. Times in s; the move is [start, start + duration]."""
+    times = np.asarray(times, dtype=float)
+    if times.size == 0 or ref_times is None or len(ref_times) == 0:
+        raise ValueError('move tables: the record has no controller or reference samples')
+    inside = (times >= start_time - 1e-9) & (times <= start_time + duration + 1e-9)
+    if not inside.any():
+        raise ValueError(f'move tables: no controller sample inside the move '
+                         f'[{start_time:g}, {start_time + duration:g}] s')
+    q_measured, error = np.asarray(q_measured), np.asarray(error)
+    i0 = int(np.flatnonzero(inside)[0])
+    initial = q_measured[i0] + error[i0]                   # the move starts at its setpoint
+    desired_end = q_measured[-1] + error[-1]
+    variation = desired_end - initial
+    e_ss = error[-1]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        relative = np.where(np.abs(variation) > 1e-12, 100 * np.abs(e_ss) / np.abs(variation), np.nan)
+    max_joint = np.max(np.abs(error[inside]), axis=0)
+    ref = {int(round(t * 1e9)): T for t, T in zip(ref_times, tool_desired)}
+    tool_err = []
+    for t, q in zip(times[inside], q_measured[inside]):
+        T_d = ref.get(int(round(t * 1e9)))
+        if T_d is None:
+            continue
+        d = _tool_coordinates(T_d) - _tool_coordinates(forward_kinematics(model, q)[-1])
+        d[:3] = _wrap(d[:3])
+        tool_err.append(d)
+    if not tool_err:
+        raise ValueError('move tables: no reference tool pose matches a controller sample')
+    tool_err = np.array(tool_err)
+    T_end = forward_kinematics(model, desired_end)[-1]
+    d_end = _tool_coordinates(T_end) - _tool_coordinates(forward_kinematics(model, q_measured[-1])[-1])
+    d_end[:3] = _wrap(d_end[:3])
+    return MoveTables(initial, desired_end, variation, e_ss, relative, max_joint,
+                      dict(zip(TOOL_COORDINATES, d_end.tolist())),
+                      dict(zip(TOOL_COORDINATES, np.max(np.abs(tool_err), axis=0).tolist())),
+                      int(inside.sum()))
+
+
+def max_x_deviation(model, times, q, ref_times, tool_desired, start_time, duration) -> dict:
+    """Table 9.1: the largest tool deviation along X (and in 3-D) during the move (m)."""
+    ref = {int(round(t * 1e9)): T for t, T in zip(ref_times, tool_desired)}
+    dev = []
+    for t, qi in zip(times, q):
+        if start_time - 1e-9 <= t <= start_time + duration + 1e-9:
+            T_d = ref.get(int(round(t * 1e9)))
+            if T_d is not None:
+                dev.append(forward_kinematics(model, qi)[-1][:3, 3] - T_d[:3, 3])
+    if not dev:
+        raise ValueError('table 9.1: no sample of the move to compare')
+    dev = np.array(dev)
+    return {'x': float(np.max(np.abs(dev[:, 0]))),
+            'norm': float(np.max(np.linalg.norm(dev, axis=1))), 'samples': len(dev)}

@@ -1,0 +1,156 @@
+"""`umis up` and `umis demo`: the graph started from a config, a named move, the tables.
+
+``umis up`` starts every node (lockstep by default), waits until the graph holds the arm,
+sends one named move, waits for its result, prints a summary and shuts everything down.
+``umis demo`` runs the reference move (table 8.1) with computed torque and with the
+independent PID baseline on the emulated robot (friction, encoders, velocity filter), then
+the seed's simulation comparison of table 9.1 (perturbed masses and inertias, no friction,
+ideal sensing, response-time gains against hand-tuned gains), and prints the tables with
+the seed's figures beside ours.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from umis_control.analysis import SEED, max_x_deviation, move_tables
+from umis_control.launcher import Graph, GraphError, GraphOptions, Monitor
+from umis_control.model import load_description
+from umis_control.model.robot import RobotModel
+
+__all__ = ['run_move', 'demo']
+
+
+def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float = 0.5,
+             env=None) -> dict:
+    """Start the graph, run the named move, stop the graph. Returns the run's figures."""
+    description = load_description(options.config or None)
+    model = RobotModel.from_description(description)
+    named = description.move(move)            # KeyError names the known moves
+    if options.initial_positions is None and named.start is not None:
+        options = replace(options, initial_positions=tuple(named.start))
+    wall0 = time.monotonic()
+    graph = Graph(options, env)
+    monitor = None
+    try:
+        graph.start()
+        monitor = Monitor()
+        monitor.wait_for_graph(graph, hold=hold)
+        up = time.monotonic() - wall0
+        sim0, wall1 = monitor.last_measured_time, time.monotonic()
+        rec = monitor.run_goal(lambda: monitor.send_named(move), move, graph, settle=settle)
+        rtf = (monitor.last_measured_time - sim0) / (time.monotonic() - wall1)
+    finally:
+        if monitor is not None:
+            monitor.close()
+        graph.stop()
+    out = {'move': move, 'state': rec.state, 'reason': rec.reason, 'law': options.law,
+           'gains': options.gains, 'start_time': rec.start_time, 'duration': rec.duration,
+           'startup_wall_s': round(up, 2), 'real_time_factor': round(rtf, 3),
+           'logs': graph.log_dir, 'record': rec}
+    if rec.state == 'succeeded':
+        tables = move_tables(model, rec.times, rec.q_measured, rec.error, rec.ref_times,
+                             rec.tool_desired, rec.start_time, rec.duration)
+        out['tables'] = tables.as_dict()
+        if rec.q_true is not None:
+            out['true_deviation'] = max_x_deviation(model, rec.times, rec.q_true, rec.ref_times,
+                                                    rec.tool_desired, rec.start_time, rec.duration)
+    return out
+
+
+def _fmt(v, w=8, p=4):
+    return f'{v:{w}.{p}f}' if isinstance(v, float) else f'{v:>{w}}'
+
+
+def print_up(result: dict):
+    print(f"move {result['move']}: {result['state']}"
+          + (f" ({result['reason']})" if result['reason'] else '')
+          + f"; {result['law']}, {result['gains']} gains; real-time factor {result['real_time_factor']}")
+    if 'tables' in result:
+        t = result['tables']
+        print('  max joint error (rad):   ' + ' '.join(_fmt(v, 8, 5) for v in t['max_joint_error']))
+        print('  steady-state error (rad):' + ' '.join(_fmt(v, 8, 5) for v in t['steady_state_error']))
+        print('  max tool error:          ' + ' '.join(f'{k} {v:.2e}' for k, v in t['max_tool_error'].items()))
+        if 'true_deviation' in result:
+            print(f"  true tool deviation (plant): max {result['true_deviation']['norm']:.3e} m")
+    print(f"  logs: {result['logs']}")
+
+
+def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 1,
+         env=None, progress=print) -> dict:
+    base = GraphOptions(config=config)
+    runs = {}
+    plan = [
+        ('computed_torque', replace(base, law='computed_torque')),
+        ('independent_pid', replace(base, law='independent_pid')),
+        ('table_9_1_response_time', replace(base, gains='response_time', friction=False,
+                                            friction_compensation='none', ideal_sensing=True,
+                                            perturbation_percent=perturbation,
+                                            perturbation_seed=perturbation_seed)),
+        ('table_9_1_hand_tuned', replace(base, friction=False, friction_compensation='none',
+                                         ideal_sensing=True, perturbation_percent=perturbation,
+                                         perturbation_seed=perturbation_seed)),
+    ]
+    for label, options in plan:
+        progress(f'[demo] {label}: starting the graph ...')
+        r = run_move(options, 'reference', env=env)
+        if r['state'] != 'succeeded':
+            raise GraphError(f'{label}: the reference move {r["state"]}: {r["reason"]} (logs {r["logs"]})')
+        progress(f'[demo] {label}: {r["state"]}, real-time factor {r["real_time_factor"]}')
+        r.pop('record')
+        runs[label] = r
+    return {'runs': runs, 'seed': SEED,
+            'conditions': {
+                'tables_10': 'emulated robot: plant friction on, 17-bit encoders, 10-period '
+                             'velocity filter, Coulomb friction compensation (computed torque)',
+                'table_9_1': f'seed simulation: masses and inertias perturbed +-{perturbation:g}% '
+                             f'(seed {perturbation_seed}), no friction, ideal sensing'},
+            'recording': None}
+
+
+def print_demo(result: dict):
+    runs, seed = result['runs'], result['seed']
+    ct, pid = runs['computed_torque']['tables'], runs['independent_pid']['tables']
+    s1 = seed['table_10_1']
+    axes = range(len(ct['initial']))
+    print('Reference move (table 8.1): tool 20 cm along -X in 4 s, orientation kept')
+    print(f"Conditions: {result['conditions']['tables_10']}\n")
+    print('Table 10.1  steady-state joint error, computed torque (ours | seed)')
+    print('  axis  q0 (rad)  qf (rad)  dq (rad)   e_ss ours  e_ss seed   rel% ours  rel% seed')
+    for i in axes:
+        print(f"  {i + 1:4d} {ct['initial'][i]:9.4f} {ct['final_desired'][i]:9.4f} {ct['variation'][i]:9.4f}"
+              f"  {ct['steady_state_error'][i]:10.5f} {s1['steady_state_error'][i]:10.4f}"
+              f"  {ct['relative_error_percent'][i]:10.2f} {s1['relative_error_percent'][i]:10.2f}")
+    print('\nTable 10.3  maximum joint tracking error (rad)')
+    print('  axis      CT ours   CT seed   PID ours  PID seed')
+    for i in axes:
+        print(f"  {i + 1:4d}  {ct['max_joint_error'][i]:9.5f} {seed['table_10_3']['computed_torque'][i]:9.4f}"
+              f"  {pid['max_joint_error'][i]:9.5f} {seed['table_10_3']['independent_pid'][i]:9.4f}")
+    print('\nTable 10.4  maximum tool tracking error (Euler X-Y-Z rad, position m)')
+    print('  coord     CT ours   CT seed   PID ours  PID seed')
+    for k in ('phi', 'theta', 'psi', 'x', 'y', 'z'):
+        print(f"  {k:5s}  {ct['max_tool_error'][k]:9.5f} {seed['table_10_4']['computed_torque'][k]:9.4f}"
+              f"  {pid['max_tool_error'][k]:9.5f} {seed['table_10_4']['independent_pid'][k]:9.4f}")
+    tr = runs['table_9_1_response_time']['true_deviation']['x']
+    hd = runs['table_9_1_hand_tuned']['true_deviation']['x']
+    print(f"\nTable 9.1  maximum X deviation of the tool ({result['conditions']['table_9_1']})")
+    print('  gains                       ours (m)    seed (m)')
+    print(f"  response time Tr = 0.2 s   {tr:10.3e}  {seed['table_9_1']['response_time']:10.3e}")
+    print(f"  hand-tuned (9.6), (9.7)    {hd:10.3e}  {seed['table_9_1']['hand_tuned']:10.3e}")
+    print(f"  ratio response/hand        {tr / hd:10.2f}  {seed['table_9_1']['response_time'] / seed['table_9_1']['hand_tuned']:10.2f}")
+    rtfs = [r['real_time_factor'] for r in runs.values()]
+    print(f"\nReal-time factor of the graph (lockstep): {min(rtfs):.2f}..{max(rtfs):.2f}")
+
+
+def to_json(result: dict) -> str:
+    def default(o):
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        return str(o)
+    return json.dumps(result, indent=2, default=default)
