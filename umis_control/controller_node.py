@@ -13,6 +13,7 @@ In lockstep, a cycle whose reference sample is due but not yet received waits fo
 """
 from __future__ import annotations
 
+import json
 import sys
 import time
 
@@ -263,7 +264,9 @@ class ControllerNode(Node):
                      KeyValue(key='move_id', value=result.move_id),
                      KeyValue(key='law', value=self.law_name),
                      KeyValue(key='gains', value=self.gains_name),
-                     KeyValue(key='reason', value=self.supervisor.stop_reason)]
+                     KeyValue(key='reason', value=self.supervisor.stop_reason),
+                     KeyValue(key='hold_position', value=json.dumps(
+                         [float(x) for x in self.supervisor.hold_position]))]
         arr.status = [st]
         self.pub_status.publish(arr)
         self.pub_diag.publish(arr)

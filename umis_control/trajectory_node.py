@@ -14,6 +14,7 @@ published ``lead_cycles`` ahead of sim time, each stamped with the instant it is
 """
 from __future__ import annotations
 
+import json
 import sys
 
 import numpy as np
@@ -24,7 +25,6 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
@@ -62,9 +62,8 @@ class TrajectoryNode(Node):
         self.period = 1.0 / self.description.control.rate
         self.period_ns = int(round(self.period * 1e9))
         self.now_ns = None                 # last /clock
-        self.setpoint = None               # controller's desired position (q + e)
+        self.setpoint = None               # controller's hold position (its status)
         self.controller_mode = 'unknown'
-        self._measured = {}
         self.move = None                   # (trajectory, start ns, goal id)
         self.next_index = 0
         self.goal_count = 0
@@ -76,10 +75,6 @@ class TrajectoryNode(Node):
         self.pub_tool = self.create_publisher(PoseStamped, topics.REFERENCE_TOOL_POSE, topics.OBSERVED_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, topics.TRAJECTORY_STATUS, topics.STATUS_QOS)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CLOCK_QOS)
-        self.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
-                                 lambda m: self._on_controller(m, 'q'), topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
-                                 lambda m: self._on_controller(m, 'e'), topics.CONTROL_QOS)
         self.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self.on_controller_status,
                                  topics.STATUS_QOS)
         self.create_subscription(JointTrajectory, topics.JOINT_GOAL, self.on_joint_goal, 10)
@@ -89,18 +84,15 @@ class TrajectoryNode(Node):
         self.status('idle', DiagnosticStatus.OK, '')
 
     # --- state of the arm ----------------------------------------------------------------
-    def _on_controller(self, msg: JointState, kind: str):
-        t = topics.stamp_to_ns(msg.header.stamp)
-        entry = self._measured.setdefault(t, {})
-        entry[kind] = np.array(msg.position)
-        if len(entry) == 2:
-            self.setpoint = entry['q'] + entry['e']
-            self._measured = {}
-
     def on_controller_status(self, msg: DiagnosticArray):
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
             self.controller_mode = values.get('mode', self.controller_mode)
+            if 'hold_position' in values:      # the setpoint a new move starts from
+                try:
+                    self.setpoint = np.array(json.loads(values['hold_position']), dtype=float)
+                except ValueError:
+                    pass
             event = values.get('event', '')
             if self.move is None:
                 continue
