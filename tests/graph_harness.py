@@ -12,15 +12,8 @@ BIN = os.path.dirname(sys.executable)
 
 
 def _ros_params(params: dict) -> list:
-    args = ['--ros-args']
-    for k, v in params.items():
-        if isinstance(v, bool):
-            v = 'true' if v else 'false'
-        elif isinstance(v, (list, tuple)):
-            v = '[' + ', '.join(repr(float(x)) if not isinstance(x, str) else f"'{x}'"
-                              for x in v) + ']'
-        args += ['-p', f'{k}:={v}']
-    return args
+    from umis_control.launcher import _ros_args
+    return _ros_args(params)
 
 
 def run_graph(*, until, plant=None, boards=None, controller=(), separate_boards=False,

@@ -18,11 +18,8 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -32,6 +29,7 @@ from umis_control.model import DescriptionError, forward_kinematics, gravity_tor
 from umis_control.model.robot import RobotModel
 from umis_msgs_py import topics
 from umis_msgs_py.params import StartupError, declare
+from umis_msgs_py.runner import spin_node
 
 LAWS = ('computed_torque', 'computed_torque_pid', 'independent_pid')
 GAINS = ('hand_tuned', 'natural_frequency', 'response_time')
@@ -272,29 +270,15 @@ class ControllerNode(Node):
         self.pub_diag.publish(arr)
 
 
+def _log_compute_times(node: ControllerNode):
+    if node.compute_times:
+        ct = np.array(node.compute_times) * 1e6
+        node.get_logger().info(f'{node.cycles} cycles; control law {np.median(ct):.1f} us '
+                               f'median, {np.percentile(ct, 99):.1f} us p99')
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    except StartupError as exc:
-        print(f'controller: cannot start: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            if node.compute_times:
-                ct = np.array(node.compute_times) * 1e6
-                node.get_logger().info(f'{node.cycles} cycles; control law {np.median(ct):.1f} us '
-                                       f'median, {np.percentile(ct, 99):.1f} us p99')
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(ControllerNode, 'controller', _log_compute_times, args)
 
 
 if __name__ == '__main__':

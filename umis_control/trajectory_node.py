@@ -18,11 +18,8 @@ import json
 import sys
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -34,6 +31,7 @@ from umis_control.trajectory import (GoalRejected, check_trajectory, plan_cartes
                                      plan_joint_move, plan_named_move)
 from umis_msgs_py import topics
 from umis_msgs_py.params import StartupError, declare
+from umis_msgs_py.runner import spin_node
 
 
 class TrajectoryNode(Node):
@@ -253,24 +251,7 @@ class TrajectoryNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrajectoryNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    except StartupError as exc:
-        print(f'trajectory: cannot start: {exc}', file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(TrajectoryNode, 'trajectory', args=args)
 
 
 if __name__ == '__main__':

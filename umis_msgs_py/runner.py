@@ -1,0 +1,38 @@
+"""The main loop every simple node shares: init, build, spin with a timeout, clean up."""
+from __future__ import annotations
+
+import sys
+
+from .params import StartupError
+
+
+def spin_node(factory, label: str, on_exit=None, args=None) -> int:
+    """Build the node with ``factory()`` and spin it (EventsExecutor, finite timeouts).
+
+    A StartupError (bad parameter or config) prints ``<label>: cannot start: <reason>``
+    and returns 2; Ctrl-C and external shutdown end it cleanly (0). ``on_exit(node)`` runs
+    before the node is destroyed.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental.events_executor import EventsExecutor
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)   # never without a timeout (rclpy 7.1.6 bug)
+    except StartupError as exc:
+        print(f'{label}: cannot start: {exc}', file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
