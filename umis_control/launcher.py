@@ -24,6 +24,17 @@ __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
 NODE_NAMES = ('plant', 'controller', 'trajectory')
 
 
+def recorded_topics(dof: int) -> list:
+    """Every topic the graph publishes: the recorder must hold them before time starts."""
+    from umis_msgs_py import topics as t
+    out = [t.CLOCK, t.PLANT_FRAME, t.PLANT_JOINT_STATES, t.EFFORT_COMMAND, t.REFERENCE,
+           t.REFERENCE_TOOL_POSE, t.TRAJECTORY_STATUS, t.CONTROLLER_JOINT_STATES,
+           t.CONTROLLER_TRACKING_ERROR, t.CONTROLLER_TOOL_POSE, t.CONTROLLER_STATUS]
+    for axis in range(1, dof + 1):
+        out += [t.board_state_topic(axis), t.board_drive_topic(axis)]
+    return out
+
+
 class GraphError(RuntimeError):
     """The graph could not be started or did not answer; the message says which node."""
 
@@ -46,6 +57,8 @@ class GraphOptions:
     extra_board_params: dict = field(default_factory=dict)
     extra_plant_params: dict = field(default_factory=dict)
     log_dir: str = ''
+    record: str = ''                 # MCAP file of the run ('' : no recorder)
+    record_params: dict = field(default_factory=dict)
 
 
 def _ros_args(params: dict) -> list:
@@ -89,6 +102,15 @@ class Graph:
             plant['initial_positions'] = list(o.initial_positions)
         plant.update(o.extra_plant_params)
         boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, **o.extra_board_params)
+        if o.record:
+            from umis_control.model import load_description
+            dof = load_description(o.config or None).dof
+            self.record_report = os.path.join(self.log_dir, 'recorder.json')
+            self._start('recorder', 'umis_sim.recorder_node',
+                        dict(output=o.record, use_sim_time=True, report=self.record_report,
+                             **o.record_params))
+            plant.update(required_subscriber_node='recorder',
+                         required_subscriber_topics=recorded_topics(dof))
         if o.separate_boards:
             from umis_control.model import load_description
             for axis in range(1, load_description(o.config or None).dof + 1):
@@ -104,7 +126,8 @@ class Graph:
     def expected_nodes(self) -> list:
         from umis_control.model import load_description
         dof = load_description(self.options.config or None).dof
-        return list(NODE_NAMES) + [f'joint_board_{a}' for a in range(1, dof + 1)]
+        extra = ['recorder'] if self.options.record else []
+        return list(NODE_NAMES) + [f'joint_board_{a}' for a in range(1, dof + 1)] + extra
 
     def check_alive(self):
         for name, p in self.procs.items():
@@ -121,28 +144,47 @@ class Graph:
             return ''
 
     def stop(self, timeout: float = 10.0):
-        """End every process this graph started, by PID: SIGINT, SIGTERM, SIGKILL."""
-        for p in self.procs.values():
+        """End every process this graph started, by PID: SIGINT, SIGTERM, SIGKILL.
+
+        The recorder goes last, so that it holds everything the others published.
+        """
+        others = [p for n, p in self.procs.items() if n != 'recorder']
+        self._end(others, timeout)
+        if 'recorder' in self.procs:
+            self._end([self.procs['recorder']], timeout)
+        for f in self._logs:
+            f.close()
+        self._logs = []
+
+    @staticmethod
+    def _end(procs, timeout):
+        for p in procs:
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         for sig in (signal.SIGTERM, signal.SIGKILL):
             deadline = time.monotonic() + timeout
-            for p in self.procs.values():
+            for p in procs:
                 try:
                     p.wait(timeout=max(0.1, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     pass
-            alive = [p for p in self.procs.values() if p.poll() is None]
+            alive = [p for p in procs if p.poll() is None]
             if not alive:
                 break
             for p in alive:
                 p.send_signal(sig)
-        for p in self.procs.values():
+        for p in procs:
             if p.poll() is None:
                 p.wait(timeout=5)
-        for f in self._logs:
-            f.close()
-        self._logs = []
+
+    def recorder_counts(self) -> dict:
+        """The recorder's counts at exit (after stop()); {} without a recorder."""
+        import json
+        try:
+            with open(getattr(self, 'record_report', '')) as f:
+                return json.load(f)
+        except (OSError, ValueError):
+            return {}
 
     def __enter__(self):
         self.start()

@@ -47,6 +47,11 @@ class PlantNode(Node):
         self.duration = declare(self, 'duration', 0.0, 'sim seconds to run; 0: until shut down')
         self.required_publishers = declare(self, 'required_publishers', [''],
                                            'lockstep: topics that must have a publisher before time starts')
+        self.required_subscriber = declare(self, 'required_subscriber_node', '',
+                                           'lockstep: a node in /umis (the recorder) that must subscribe '
+                                           'to required_subscriber_topics before time starts')
+        self.required_subscriber_topics = declare(self, 'required_subscriber_topics', [''],
+                                                  'lockstep: the topics required_subscriber_node must subscribe to')
         if self.mode not in ('lockstep', 'realtime'):
             raise StartupError(f"parameter mode: expected 'lockstep' or 'realtime', got {self.mode!r}")
         try:
@@ -142,7 +147,16 @@ class PlantNode(Node):
             return False
         if any(self.count_publishers(topics.board_drive_topic(a)) < 1 for a in range(1, self.dof + 1)):
             return False
-        return all(self.count_publishers(t) >= 1 for t in self.required_publishers if t)
+        if not all(self.count_publishers(t) >= 1 for t in self.required_publishers if t):
+            return False
+        if self.required_subscriber:
+            try:
+                subscribed = {t for t, _ in self.get_subscriber_names_and_types_by_node(
+                    self.required_subscriber, '/umis')}
+            except Exception:          # the node is not on the graph yet
+                return False
+            return all(t in subscribed for t in self.required_subscriber_topics if t)
+        return True
 
     def finished(self) -> bool:
         return self.duration > 0 and self.plant.time >= self.duration - 1e-12

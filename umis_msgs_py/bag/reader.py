@@ -1,0 +1,264 @@
+"""Open and check a recording; iterate its messages; read whole topics as columns.
+
+:class:`Recording` refuses, with a message naming the file, anything that is not a finished
+MCAP file: a file of another kind, a truncated one (killed recorder: ``umis recover``), or
+one without a summary. :meth:`Recording.columns` reads several topics in one pass over the
+chunks, through their message indexes, and decodes same-layout messages with NumPy.
+"""
+from __future__ import annotations
+
+import os
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+from .cdr import Decoder
+from .errors import RecordingError
+from .qos import load_profiles
+
+__all__ = ['Recording', 'TopicInfo', 'MAGIC', 'check_mcap_magic']
+
+MAGIC = b'\x89MCAP0\r\n'
+_CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, size, crc
+_U32 = struct.Struct('<I')
+_U64 = struct.Struct('<Q')
+_MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8           # opcode, length, channel, sequence, times
+
+
+def check_mcap_magic(path: str) -> int:
+    """The file's size; RecordingError if it is missing or does not start as MCAP."""
+    if not os.path.exists(path):
+        raise RecordingError(f'{path}: no such file')
+    if os.path.isdir(path):
+        raise RecordingError(f'{path}: is a directory; give the .mcap file')
+    size = os.path.getsize(path)
+    with open(path, 'rb') as f:
+        head = f.read(8)
+    if head != MAGIC:
+        raise RecordingError(f'{path}: not an MCAP file (it starts with {head[:8]!r})')
+    return size
+
+
+@dataclass
+class TopicInfo:
+    topic: str
+    type_name: str
+    definition: str
+    qos: list
+    type_hash: str
+    channel_id: int
+    message_count: int
+    metadata: dict = field(default_factory=dict)
+
+
+class Recording:
+    """A finished MCAP recording (use as a context manager or call close())."""
+
+    def __init__(self, path: str):
+        self.path = str(path)
+        self.size = check_mcap_magic(self.path)
+        with open(self.path, 'rb') as f:
+            f.seek(max(0, self.size - 8))
+            tail = f.read(8)
+        if self.size < 16 or tail != MAGIC:
+            raise RecordingError(f'{self.path}: truncated (no footer): the recorder was killed or '
+                                 f'is still writing; `umis recover {self.path}` saves what it holds')
+        self._file = open(self.path, 'rb')
+        try:
+            self._reader = make_reader(self._file)
+            self.header = self._reader.get_header()
+            self.summary = self._reader.get_summary()
+        except (McapError, struct.error, ValueError, EOFError) as exc:
+            self._file.close()
+            raise RecordingError(f'{self.path}: not a readable MCAP file ({exc})') from None
+        if self.summary is None:
+            self._file.close()
+            raise RecordingError(f'{self.path}: no summary section; `umis recover {self.path}` rewrites it')
+        self.profile = self.header.profile
+        stats = self.summary.statistics
+        counts = stats.channel_message_counts if stats else {}
+        self.topics = {}
+        for cid, ch in self.summary.channels.items():
+            schema = self.summary.schemas.get(ch.schema_id)
+            if schema is None:
+                continue
+            where = f'{self.path}: topic {ch.topic}'
+            self.topics[ch.topic] = TopicInfo(
+                ch.topic, schema.name, schema.data.decode('utf-8', 'replace'),
+                load_profiles(ch.metadata.get('offered_qos_profiles', ''), where),
+                ch.metadata.get('topic_type_hash', ''), cid, int(counts.get(cid, 0)), dict(ch.metadata))
+        self.message_count = int(stats.message_count) if stats else 0
+        self.start_ns = int(stats.message_start_time) if stats else 0
+        self.end_ns = int(stats.message_end_time) if stats else 0
+        self.metadata = {}
+        try:
+            for m in self._reader.iter_metadata():
+                self.metadata[m.name] = dict(m.metadata)
+        except (McapError, struct.error, ValueError):
+            pass
+        self._decoders = {}
+
+    def close(self):
+        self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    @property
+    def duration(self) -> float:
+        return (self.end_ns - self.start_ns) * 1e-9
+
+    def require(self, topics, purpose: str = ''):
+        """RecordingError naming every topic of ``topics`` the file lacks (or has no data on)."""
+        missing = [t for t in topics if t not in self.topics or self.topics[t].message_count == 0]
+        if missing:
+            what = f' for {purpose}' if purpose else ''
+            raise RecordingError(f'{self.path}: no messages on {", ".join(missing)}{what} '
+                                 f'(the file has: {", ".join(sorted(self.topics)) or "no topics"})')
+
+    def decoder(self, topic: str) -> Decoder:
+        if topic not in self._decoders:
+            info = self.topics.get(topic)
+            if info is None:
+                raise RecordingError(f'{self.path}: no topic {topic}')
+            self._decoders[topic] = Decoder(info.type_name, info.definition)
+        return self._decoders[topic]
+
+    # --- iteration -----------------------------------------------------------------------
+    def messages(self, topics=None, start_ns=None, end_ns=None):
+        """Yield (TopicInfo, log_time, publish_time, data bytes) in log-time order."""
+        by_id = {info.channel_id: info for info in self.topics.values()}
+        try:
+            for _, channel, message in self._reader.iter_messages(
+                    topics=list(topics) if topics is not None else None,
+                    start_time=start_ns, end_time=end_ns, log_time_order=True):
+                info = by_id.get(channel.id)
+                if info is not None:
+                    yield info, message.log_time, message.publish_time, message.data
+        except (McapError, struct.error, ValueError, EOFError) as exc:
+            raise RecordingError(f'{self.path}: damaged data ({exc})') from None
+
+    def decoded(self, topic: str):
+        """[(log_time, decoded dict)] of one topic (for the few status messages)."""
+        dec = self.decoder(topic)
+        return [(t, dec.decode(data)) for _, t, _, data in self.messages([topic])]
+
+    # --- columns -------------------------------------------------------------------------
+    def columns(self, topics, progress=None) -> dict:
+        """{topic: {'log_time': (n,), field path: (n,) or (n, k)}} in one pass over the file.
+
+        ``progress(fraction)`` is called as chunks are read.
+        """
+        topics = list(topics)
+        for t in topics:
+            self.decoder(t)
+        wanted = {self.topics[t].channel_id: t for t in topics}
+        parts = {cid: [] for cid in wanted}           # (log_times, rows) per chunk
+        chunks = sorted(self.summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        if not chunks or any(not c.message_index_offsets and c.message_index_length == 0 for c in chunks):
+            self._columns_by_iteration(wanted, parts, progress)
+        else:
+            done = 0
+            total = sum(c.chunk_length for c in chunks) or 1
+            for c in chunks:
+                if any(cid in c.message_index_offsets for cid in wanted):
+                    self._read_chunk(c, wanted, parts)
+                done += c.chunk_length
+                if progress is not None:
+                    progress(done / total)
+        out = {}
+        for cid, topic in wanted.items():
+            out[topic] = self._assemble(topic, parts[cid])
+        return out
+
+    def _read_chunk(self, c, wanted, parts):
+        f = self._file
+        f.seek(c.chunk_start_offset)
+        raw = f.read(c.chunk_length + c.message_index_length)
+        try:
+            _, _, _, _, size, _ = _CHUNK_HEAD.unpack_from(raw, 0)
+            pos = _CHUNK_HEAD.size
+            n = _U32.unpack_from(raw, pos)[0]
+            compression = raw[pos + 4:pos + 4 + n].decode()
+            pos += 4 + n
+            records_len = _U64.unpack_from(raw, pos)[0]
+            pos += 8
+            records = raw[pos:pos + records_len]
+        except struct.error as exc:
+            raise RecordingError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} ({exc})') from None
+        if compression == 'zstd':
+            import zstandard
+            records = zstandard.ZstdDecompressor().decompress(records, max_output_size=size)
+        elif compression == 'lz4':
+            import lz4.frame
+            records = lz4.frame.decompress(records)
+        elif compression:
+            raise RecordingError(f'{self.path}: unknown chunk compression {compression!r}')
+        data = np.frombuffer(records, dtype=np.uint8)
+        for cid in wanted:
+            off = c.message_index_offsets.get(cid)
+            if off is None:
+                continue
+            rel = off - c.chunk_start_offset
+            # message index record: opcode, length, channel id (u16), entries length (u32)
+            entries_len = _U32.unpack_from(raw, rel + 1 + 8 + 2)[0]
+            start = rel + 1 + 8 + 2 + 4
+            entries = np.frombuffer(raw, dtype='<u8', count=entries_len // 8, offset=start).reshape(-1, 2)
+            log_times, offsets = entries[:, 0].astype(np.int64), entries[:, 1].astype(np.int64)
+            lengths = np.zeros(len(offsets), dtype=np.int64)
+            for k in range(8):
+                lengths |= data[offsets + 1 + k].astype(np.int64) << (8 * k)
+            data_len = lengths - (_MESSAGE_HEAD - 9)
+            for L in np.unique(data_len):
+                sel = data_len == L
+                idx = offsets[sel, None] + _MESSAGE_HEAD + np.arange(L)
+                parts[cid].append((log_times[sel], data[idx]))
+
+    def _columns_by_iteration(self, wanted, parts, progress):
+        groups = {cid: {} for cid in wanted}
+        for info, t, _, data in self.messages([wanted[c] for c in wanted]):
+            g = groups[info.channel_id].setdefault(len(data), ([], []))
+            g[0].append(t)
+            g[1].append(data)
+        for cid, by_len in groups.items():
+            for L, (times, datas) in by_len.items():
+                rows = np.frombuffer(b''.join(datas), dtype=np.uint8).reshape(len(datas), L)
+                parts[cid].append((np.array(times, dtype=np.int64), rows))
+        if progress is not None:
+            progress(1.0)
+
+    def _assemble(self, topic, chunks) -> dict:
+        dec = self.decoder(topic)
+        by_len = {}
+        for times, rows in chunks:
+            by_len.setdefault(rows.shape[1], []).append((times, rows))
+        if not by_len:
+            return {'log_time': np.zeros(0, dtype=np.int64)}
+        pieces = []
+        for L, items in by_len.items():
+            times = np.concatenate([t for t, _ in items])
+            rows = np.concatenate([r for _, r in items])
+            cols = dec.columns(rows)
+            cols.pop('_first')
+            pieces.append((times, cols))
+        times = np.concatenate([t for t, _ in pieces])
+        keys = set(pieces[0][1])
+        for _, cols in pieces[1:]:
+            keys &= set(cols)
+        out = {}
+        for k in keys:
+            arrs = [cols[k] for _, cols in pieces]
+            if len({a.shape[1:] for a in arrs}) != 1:
+                raise RecordingError(f'{self.path}: {topic} field {k} changes size during the recording')
+            out[k] = np.concatenate(arrs)
+        order = np.argsort(times, kind='stable')
+        out = {k: v[order] for k, v in out.items()}
+        out['log_time'] = times[order]
+        return out

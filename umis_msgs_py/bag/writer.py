@@ -1,0 +1,156 @@
+"""The recorder's file writer: rosbag2-compatible MCAP, crash-safe, optionally split.
+
+- Header profile ``ros2``; one schema per type (``ros2msg``, full definition); one channel
+  per topic (``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``).
+- zstd chunks (768 KiB like rosbag2), chunk and message indexes and statistics in the
+  summary when the file is finished.
+- Crash safety: the header, schemas and channels are flushed at once; :meth:`flush` closes
+  the chunk in progress and writes it out. The recorder calls it at least once a second, so
+  a SIGKILL loses at most that second (``umis recover`` rewrites such a file).
+- Splits: a new file when the current one passes ``split_size`` bytes or ``split_duration``
+  seconds of log time; every file carries all schemas and channels known at its start.
+- Never overwrites: an existing output file is an error before anything is written.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from mcap.writer import CompressionType, Writer
+
+from .errors import RecordingError
+
+__all__ = ['RecordingWriter', 'ChannelInfo', 'split_name', 'PROFILE', 'LIBRARY']
+
+PROFILE = 'ros2'
+LIBRARY = 'umis-recorder'
+CHUNK_SIZE = 768 * 1024
+_COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, 'none': CompressionType.NONE}
+
+
+@dataclass
+class ChannelInfo:
+    topic: str
+    type_name: str
+    definition: str
+    offered_qos_profiles: str
+    type_hash: str
+    ids: dict = field(default_factory=dict)        # file index -> channel id
+    written: int = 0
+
+
+def split_name(path: str, index: int) -> str:
+    """``run.mcap`` -> ``run_0.mcap``, ``run_1.mcap``... (rosbag2's naming)."""
+    stem, ext = os.path.splitext(path)
+    return f'{stem}_{index}{ext or ".mcap"}'
+
+
+class RecordingWriter:
+    def __init__(self, path: str, compression: str = 'zstd', chunk_size: int = CHUNK_SIZE,
+                 split_size: int = 0, split_duration: float = 0.0):
+        if compression not in _COMPRESSION:
+            raise RecordingError(f"compression: expected one of {sorted(_COMPRESSION)}, got {compression!r}")
+        if split_size < 0 or split_duration < 0:
+            raise RecordingError('split size and duration must be >= 0 (0: no split)')
+        self.path = path
+        self.compression = _COMPRESSION[compression]
+        self.chunk_size = int(chunk_size)
+        self.split_size = int(split_size)
+        self.split_duration_ns = int(split_duration * 1e9)
+        self.splitting = bool(self.split_size or self.split_duration_ns)
+        first = split_name(path, 0) if self.splitting else path
+        if os.path.exists(first):
+            raise RecordingError(f'{first}: exists already; choose another output (nothing was overwritten)')
+        parent = os.path.dirname(os.path.abspath(first))
+        if not os.path.isdir(parent):
+            raise RecordingError(f'{first}: the directory {parent} does not exist')
+        self.files = []                 # every file written (paths)
+        self.channels = {}              # topic -> ChannelInfo
+        self._schemas = {}              # (file index, type) -> schema id
+        self._stream = None
+        self._writer = None
+        self._index = -1
+        self._file_start_ns = None
+        self._checks = 0
+        self.closed = False
+        self._open_next()
+
+    # --- files ---------------------------------------------------------------------------
+    def _open_next(self):
+        self._index += 1
+        path = split_name(self.path, self._index) if self.splitting else self.path
+        if os.path.exists(path):
+            raise RecordingError(f'{path}: exists already (nothing was overwritten)')
+        self._stream = open(path, 'xb')
+        self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=self.compression)
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self.files.append(path)
+        self._file_start_ns = None
+        for info in self.channels.values():
+            self._register(info)
+        self._writer.flush()
+
+    def _register(self, info: ChannelInfo):
+        key = (self._index, info.type_name)
+        if key not in self._schemas:
+            self._schemas[key] = self._writer.register_schema(
+                name=info.type_name, encoding='ros2msg', data=info.definition.encode())
+        metadata = {'offered_qos_profiles': info.offered_qos_profiles}
+        if info.type_hash:
+            metadata['topic_type_hash'] = info.type_hash
+        info.ids[self._index] = self._writer.register_channel(
+            topic=info.topic, message_encoding='cdr', schema_id=self._schemas[key], metadata=metadata)
+
+    def _finish_current(self, metadata=None):
+        if metadata:
+            for name, values in metadata.items():
+                self._writer.add_metadata(name, {k: str(v) for k, v in values.items()})
+        self._writer.finish()
+        self._stream.close()
+
+    # --- API -----------------------------------------------------------------------------
+    def add_channel(self, topic: str, type_name: str, definition: str, offered_qos_profiles: str,
+                    type_hash: str = '') -> ChannelInfo:
+        if not definition.strip():
+            raise RecordingError(f'{topic}: empty message definition for {type_name}')
+        if topic in self.channels:
+            return self.channels[topic]
+        info = ChannelInfo(topic, type_name, definition, offered_qos_profiles, type_hash)
+        self.channels[topic] = info
+        self._register(info)
+        self._writer.flush()                    # the channel reaches the disk before its data
+        return info
+
+    def write(self, info: ChannelInfo, log_time: int, publish_time: int, data, sequence: int = 0):
+        if self.splitting:
+            if self._file_start_ns is None:
+                self._file_start_ns = log_time
+            elif self.split_duration_ns and log_time - self._file_start_ns >= self.split_duration_ns:
+                self._rotate()
+                self._file_start_ns = log_time
+            elif self.split_size:
+                self._checks += 1
+                if self._checks >= 64:
+                    self._checks = 0
+                    if self._stream.tell() >= self.split_size:
+                        self._rotate()
+                        self._file_start_ns = log_time
+        self._writer.add_message(info.ids[self._index], log_time, data, publish_time,
+                                 sequence & 0xFFFFFFFF)
+        info.written += 1
+
+    def _rotate(self):
+        self._finish_current()
+        self._open_next()
+
+    def flush(self):
+        """Close the chunk in progress and push everything to the OS (crash safety)."""
+        if not self.closed:
+            self._writer.flush()
+
+    def close(self, metadata: dict = None) -> list:
+        """Finish the file (summary, indexes, statistics); ``metadata``: {name: {key: value}}."""
+        if not self.closed:
+            self._finish_current(metadata)
+            self.closed = True
+        return list(self.files)
