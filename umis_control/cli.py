@@ -1,7 +1,7 @@
 """The `umis` command line: one entry point, one subcommand per job.
 
 Exit codes: 0 success, 1 the move did not succeed (rejected, aborted), 2 bad input
-(arguments, description file), 3 no solution (a pose out of reach or outside the joint
+(arguments, description file, a recording that cannot be used), 3 no solution (a pose out of reach or outside the joint
 limits), 4 the graph did not start or a node died.
 """
 from __future__ import annotations
@@ -209,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--perturbation-seed', type=int, default=1)
     _add_common(p)
     p.set_defaults(func=cmd_demo_graph)
+
+    from .cli_recording import add_parsers
+    add_parsers(sub, _finite_float)
     return parser
 
 
@@ -257,6 +260,7 @@ def cmd_demo_graph(args) -> int:
 
 
 def main(argv=None) -> int:
+    from umis_msgs_py.bag import RecordingError
     from .launcher import GraphError
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -271,6 +275,9 @@ def main(argv=None) -> int:
     except GraphError as exc:
         print(f'umis {args.command}: graph error: {exc}', file=sys.stderr)
         return EXIT_GRAPH
+    except RecordingError as exc:
+        print(f'umis {args.command}: error: {exc}', file=sys.stderr)
+        return EXIT_BAD_INPUT
     except (DescriptionError, ValueError, OSError) as exc:
         print(f'umis {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT

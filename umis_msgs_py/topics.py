@@ -7,56 +7,8 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-CLOCK = '/clock'
-DIAGNOSTICS = '/diagnostics'
-# plant -> boards: the encoder samples of one controller cycle (sensor_msgs/JointState)
-PLANT_FRAME = '/umis/plant/encoder_frame'
-# plant -> users: the arm's true state, once per controller cycle (sensor_msgs/JointState)
-PLANT_JOINT_STATES = '/umis/plant/joint_states'
-# controller -> boards: torque command per joint (sensor_msgs/JointState, names + effort)
-EFFORT_COMMAND = '/umis/effort_command'
-
-# trajectory node: goals in, the reference stream and the status out
-JOINT_GOAL = '/umis/trajectory/joint_goal'            # trajectory_msgs/JointTrajectory
-POSE_GOAL = '/umis/trajectory/pose_goal'              # geometry_msgs/PoseStamped
-CARTESIAN_GOAL = '/umis/trajectory/cartesian_goal'    # trajectory_msgs/MultiDOFJointTrajectory
-NAMED_GOAL = '/umis/trajectory/named_goal'            # std_msgs/String: a move of the config
-# the sample at header.stamp (points[0]) and the move's last point (points[1])
-REFERENCE = '/umis/trajectory/reference'              # trajectory_msgs/JointTrajectory
-REFERENCE_TOOL_POSE = '/umis/trajectory/tool_pose'    # geometry_msgs/PoseStamped, desired
-TRAJECTORY_STATUS = '/umis/trajectory/status'         # diagnostic_msgs/DiagnosticArray
-
-# controller: what it measured (from the boards), its error, the tool pose, its status
-CONTROLLER_JOINT_STATES = '/umis/controller/joint_states'     # JointState, effort = command
-CONTROLLER_TRACKING_ERROR = '/umis/controller/tracking_error' # JointState: q_d - q, qd_d - qd
-CONTROLLER_TOOL_POSE = '/umis/controller/tool_pose'           # geometry_msgs/PoseStamped
-CONTROLLER_STATUS = '/umis/controller/status'                 # diagnostic_msgs/DiagnosticArray
-
-BASE_FRAME = 'base_link'
-
-
-def board_namespace(axis: int) -> str:
-    return f'/umis/joint_board_{axis}'
-
-
-def board_state_topic(axis: int) -> str:
-    """board -> controller: measured position, estimated velocity (sensor_msgs/JointState)."""
-    return f'{board_namespace(axis)}/state'
-
-
-def board_drive_topic(axis: int) -> str:
-    """board -> plant: [brake, effort per servo period] (std_msgs/Float64MultiArray)."""
-    return f'{board_namespace(axis)}/drive'
-
-
-def board_reset_service(axis: int) -> str:
-    return f'{board_namespace(axis)}/reset'
-
-
-def board_fault_service(axis: int) -> str:
-    """std_srvs/Trigger: put the board in fault (a drive-fault drill)."""
-    return f'{board_namespace(axis)}/inject_fault'
-
+from .names import *  # noqa: F401,F403  (the names live in a module without ROS imports)
+from .names import board_namespace, board_state_topic, board_drive_topic  # noqa: F401
 
 # Every hot topic: reliable, keep the last 10, volatile. Lockstep needs every message.
 CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
