@@ -5,9 +5,13 @@
 1. In process: the supervisor + computed-torque law (and the independent PID) over the
    reference move, time per 400 Hz cycle, median and p99 of several runs; pybullet's
    inverse dynamics call as the reference in the same run.
-2. The whole graph in lockstep (plant, six boards in one process, controller, trajectory,
-   the launcher's monitor recording 4 topics): real-time factor of the reference move,
-   median of runs, and the controller node's own per-cycle compute time from its log.
+2. The whole graph in lockstep (plant, six boards in one process, controller, trajectory):
+   real-time factor of the reference move, median of runs, for three set-ups:
+   - per-axis board topics, the launcher's monitor recording 4 topics (the reference:
+     the set-up of the previous release);
+   - the boards' combined frames (joint_boards/state, joint_boards/drive), same monitor;
+   - combined frames and the MCAP recorder on every topic (what `umis up` and the demo run).
+   And the controller node's own per-cycle compute time from its log.
 """
 import argparse
 import os
@@ -72,19 +76,29 @@ def main():
         p99 = statistics.median(float(np.percentile(r, 99)) for r in runs)
         print(f'  {law:18s} per cycle: median {med:6.1f} us, p99 {p99:6.1f} us '
               f'(x{med / ref:.1f} pybullet inverse dynamics {ref:.2f} us; target < 100 us)')
-    rtfs, node_times = [], []
-    for _ in range(a.runs):
-        r = run_move(GraphOptions(), 'reference')
-        rtfs.append(r['real_time_factor'])
-        try:
-            with open(os.path.join(r['logs'], 'controller.log')) as f:
-                m = re.search(r'control law ([0-9.]+) us median, ([0-9.]+) us p99', f.read())
-            if m:
-                node_times.append((float(m.group(1)), float(m.group(2))))
-        except OSError:
-            pass
-    print(f'  whole graph, lockstep, reference move: real-time factor median {statistics.median(rtfs):.3f} '
-          f'({min(rtfs):.3f}..{max(rtfs):.3f})')
+    node_times = []
+    setups = [('per-axis board topics, monitor (reference)', lambda tmp, i: GraphOptions(extra_board_params={'bus': False})),
+              ('combined board frames, monitor', lambda tmp, i: GraphOptions()),
+              ('combined board frames, MCAP recorder', lambda tmp, i: GraphOptions(record=os.path.join(tmp, f'r{i}.mcap')))]
+    medians = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(a.runs):                 # interleaved: machine noise hits every set-up alike
+            for label, make in setups:
+                r = run_move(make(tmp, i), 'reference')
+                medians.setdefault(label, []).append(r['real_time_factor'])
+                try:
+                    with open(os.path.join(r['logs'], 'controller.log')) as f:
+                        m = re.search(r'control law ([0-9.]+) us median, ([0-9.]+) us p99', f.read())
+                    if m:
+                        node_times.append((float(m.group(1)), float(m.group(2))))
+                except OSError:
+                    pass
+    ref_rtf = statistics.median(medians[setups[0][0]])
+    for label, _ in setups:
+        rtfs = medians[label]
+        med = statistics.median(rtfs)
+        print(f'  whole graph, lockstep, reference move, {label}: real-time factor median {med:.3f} '
+              f'({min(rtfs):.3f}..{max(rtfs):.3f}), x{med / ref_rtf:.2f} the reference')
     if node_times:
         print(f'  controller node, law + supervisor per cycle: median {statistics.median(t[0] for t in node_times):.1f} us, '
               f'p99 {statistics.median(t[1] for t in node_times):.1f} us')

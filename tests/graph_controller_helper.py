@@ -66,6 +66,14 @@ def main():
     for i in range(1, n + 1):
         node.create_subscription(JointState, topics.board_state_topic(i),
                                  lambda m, i=i: on_report(i, m), topics.CONTROL_QOS)
+    def on_bus(msg):                     # the boards' combined frame (joint_boards/state)
+        for i in range(1, n + 1):
+            one = JointState()
+            one.header.stamp = msg.header.stamp
+            one.position, one.velocity = [msg.position[i - 1]], [msg.velocity[i - 1]]
+            on_report(i, one)
+
+    node.create_subscription(JointState, topics.BOARDS_STATE, on_bus, topics.CONTROL_QOS)
     node.create_subscription(
         JointState, topics.PLANT_JOINT_STATES,
         lambda m: plant.append([topics.stamp_to_ns(m.header.stamp) * 1e-9, list(m.position),

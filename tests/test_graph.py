@@ -108,3 +108,17 @@ def test_boards_as_six_separate_processes():
     t, q, _ = _plant(data)
     assert t[-1] >= 0.3
     assert np.max(np.abs(q - q0)) < 1e-4
+
+
+def test_combined_board_frames_equal_per_axis_topics():
+    """The bus only merges messages: the arm moves exactly as with one topic per board."""
+    common = dict(until=0.4, plant={'perturbation_percent': 10.0, 'perturbation_seed': 2,
+                                    'initial_positions': list(CONFIGS[1])},
+                  controller=['--gravity-feedback'])
+    bus = run_graph(**common)
+    per_axis = run_graph(boards={'bus': False}, **common)
+    a, b = (np.array([p[1] + p[2] + p[3] for p in r['plant'] if p[0] <= 0.4 + 1e-9])
+            for r in (bus, per_axis))
+    assert a.shape == b.shape == (161, 18)
+    assert np.array_equal(a, b)
+    assert np.ptp(a[:, :6], axis=0).max() > 2e-5        # it moved (5e-5 rad): the check means something

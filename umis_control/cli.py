@@ -199,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--payload', type=_finite_float, default=0.0, help='kg at the tool')
     p.add_argument('--separate-boards', action='store_true', help='one process per board')
     p.add_argument('--log-dir', default='', help='where the nodes\' logs go (default: a temp dir)')
+    p.add_argument('--record', default='', metavar='FILE',
+                   help='MCAP file of the run (default: recordings/up_<date>_<time>.mcap)')
+    p.add_argument('--no-record', action='store_true', help='run without the recorder')
     _add_common(p)
     p.set_defaults(func=cmd_up)
 
@@ -207,6 +210,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--perturbation', type=_finite_float, default=10.0,
                    help='table 9.1: +-%% on link masses and inertias (default 10)')
     p.add_argument('--perturbation-seed', type=int, default=1)
+    p.add_argument('--record-dir', default='',
+                   help='where the four runs\' MCAP files go (default: recordings/demo_<date>_<time>)')
+    p.add_argument('--no-record', action='store_true',
+                   help='no recorder: the launcher computes the tables from what it received')
     _add_common(p)
     p.set_defaults(func=cmd_demo_graph)
 
@@ -236,6 +243,14 @@ def cmd_up(args) -> int:
                            perturbation_percent=args.perturbation,
                            perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
                            separate_boards=args.separate_boards, log_dir=args.log_dir)
+    if not args.no_record:
+        import os
+        from .run import default_record_dir
+        path = args.record or default_record_dir('up') + '.mcap'
+        if os.path.exists(path):
+            raise CliError(f'--record {path}: exists already (nothing was overwritten)')
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        options.record = path
     result = run_move(options, args.move)
     result.pop('record', None)
     if args.json:
@@ -251,7 +266,17 @@ def cmd_demo_graph(args) -> int:
     if not 0 <= args.perturbation < 100:
         raise CliError(f'--perturbation: must be in [0, 100) %, got {args.perturbation}')
     progress = (lambda m: print(m, file=sys.stderr)) if args.json else print
-    result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress)
+    record_dir = ''
+    if not args.no_record:
+        import os
+        from .run import default_record_dir
+        record_dir = args.record_dir or default_record_dir('demo')
+        taken = [n for n in ('computed_torque', 'independent_pid', 'table_9_1_response_time',
+                             'table_9_1_hand_tuned') if os.path.exists(os.path.join(record_dir, n + '.mcap'))]
+        if taken:
+            raise CliError(f'--record-dir {record_dir}: holds {taken[0]}.mcap already (nothing was overwritten)')
+    result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress,
+                  record_dir=record_dir)
     if args.json:
         print(to_json(result))
     else:

@@ -97,6 +97,7 @@ class ControllerNode(Node):
         for axis in range(1, self.dof + 1):
             self.create_subscription(JointState, topics.board_state_topic(axis),
                                      lambda m, a=axis: self.on_report(a, m), topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.CONTROL_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, topics.DIAGNOSTICS_QOS)
         self.create_timer(0.02, self.check_pending)
@@ -121,6 +122,22 @@ class ControllerNode(Node):
             self.try_cycle(t)
         else:
             self.check_stale()
+
+    def on_bus_report(self, msg: JointState):
+        """All boards' reports in one frame (joint_boards/state), in the description's order."""
+        if list(msg.name) != self.joint_names or len(msg.position) != self.dof or len(msg.velocity) != self.dof:
+            self.get_logger().warn(f'joint_boards/state: expected positions and velocities of '
+                                   f'{self.joint_names}; got {list(msg.name)}; ignored',
+                                   throttle_duration_sec=1.0)
+            return
+        t = topics.stamp_to_ns(msg.header.stamp)
+        if t <= self.last_cycle_ns:
+            return
+        entry = self.reports.setdefault(t, {})
+        for axis, (q, qd) in enumerate(zip(msg.position, msg.velocity), start=1):
+            self.last_report[axis] = (t, float(q), float(qd))
+            entry[axis] = (float(q), float(qd))
+        self.try_cycle(t)
 
     def on_reference(self, msg: JointTrajectory):
         if len(msg.points) != 2 or list(msg.joint_names) != self.joint_names:

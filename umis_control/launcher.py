@@ -24,14 +24,17 @@ __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
 NODE_NAMES = ('plant', 'controller', 'trajectory')
 
 
-def recorded_topics(dof: int) -> list:
+def recorded_topics(dof: int, bus: bool = True) -> list:
     """Every topic the graph publishes: the recorder must hold them before time starts."""
     from umis_msgs_py import topics as t
     out = [t.CLOCK, t.PLANT_FRAME, t.PLANT_JOINT_STATES, t.EFFORT_COMMAND, t.REFERENCE,
            t.REFERENCE_TOOL_POSE, t.TRAJECTORY_STATUS, t.CONTROLLER_JOINT_STATES,
            t.CONTROLLER_TRACKING_ERROR, t.CONTROLLER_TOOL_POSE, t.CONTROLLER_STATUS]
-    for axis in range(1, dof + 1):
-        out += [t.board_state_topic(axis), t.board_drive_topic(axis)]
+    if bus:
+        out += [t.BOARDS_STATE, t.BOARDS_DRIVE]
+    else:
+        for axis in range(1, dof + 1):
+            out += [t.board_state_topic(axis), t.board_drive_topic(axis)]
     return out
 
 
@@ -110,7 +113,8 @@ class Graph:
                         dict(output=o.record, use_sim_time=True, report=self.record_report,
                              **o.record_params))
             plant.update(required_subscriber_node='recorder',
-                         required_subscriber_topics=recorded_topics(dof))
+                         required_subscriber_topics=recorded_topics(
+                dof, not o.separate_boards and o.extra_board_params.get('bus', True)))
         if o.separate_boards:
             from umis_control.model import load_description
             for axis in range(1, load_description(o.config or None).dof + 1):
@@ -218,7 +222,8 @@ class MoveRecord:
 class Monitor:
     """The launcher's node: waits for the graph, sends goals, records the topics."""
 
-    def __init__(self, node_name: str = 'launcher'):
+    def __init__(self, node_name: str = 'launcher', record_signals: bool = True):
+        """``record_signals`` False: follow only /clock and the statuses (a recorder holds the rest)."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
@@ -241,14 +246,18 @@ class Monitor:
         self.statuses, self.controller_events = [], []
         n = self.node
         qos = topics.OBSERVED_QOS
-        n.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
-                              lambda m: self._rec('measured', m, (m.position, m.effort)), qos)
-        n.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
-                              lambda m: self._rec('error', m, (m.position,)), qos)
-        n.create_subscription(JointState, topics.PLANT_JOINT_STATES,
-                              lambda m: self._rec('true', m, (m.position,)), qos)
-        n.create_subscription(PoseStamped, topics.REFERENCE_TOOL_POSE,
-                              lambda m: self._rec('tool', m, (m.pose,)), qos)
+        if record_signals:
+            n.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
+                                  lambda m: self._rec('measured', m, (m.position, m.effort)), qos)
+            n.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
+                                  lambda m: self._rec('error', m, (m.position,)), qos)
+            n.create_subscription(JointState, topics.PLANT_JOINT_STATES,
+                                  lambda m: self._rec('true', m, (m.position,)), qos)
+            n.create_subscription(PoseStamped, topics.REFERENCE_TOOL_POSE,
+                                  lambda m: self._rec('tool', m, (m.pose,)), qos)
+        else:
+            from rosgraph_msgs.msg import Clock
+            n.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
         n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
         self.pub_named = n.create_publisher(String, topics.NAMED_GOAL, 10)
@@ -270,6 +279,9 @@ class Monitor:
                 self.data[kind][t] = self.topics.pose_to_matrix(p.position, p.orientation)
             else:
                 self.data[kind][t] = [np.array(f) for f in fields]
+
+    def _on_clock(self, msg):
+        self.last_measured_time = self.topics.stamp_to_ns(msg.clock) * 1e-9
 
     @staticmethod
     def _values(st):

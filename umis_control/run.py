@@ -38,7 +38,7 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
     monitor = None
     try:
         graph.start()
-        monitor = Monitor()
+        monitor = Monitor(record_signals=not options.record)
         monitor.wait_for_graph(graph, hold=hold)
         up = time.monotonic() - wall0
         sim0, wall1 = monitor.last_measured_time, time.monotonic()
@@ -52,13 +52,34 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
            'gains': options.gains, 'start_time': rec.start_time, 'duration': rec.duration,
            'startup_wall_s': round(up, 2), 'real_time_factor': round(rtf, 3),
            'logs': graph.log_dir, 'record': rec}
-    if rec.state == 'succeeded':
+    if options.record:
+        out.update(_from_recording(model, options.record, rec, graph.recorder_counts()))
+    elif rec.state == 'succeeded':
         tables = move_tables(model, rec.times, rec.q_measured, rec.error, rec.ref_times,
                              rec.tool_desired, rec.start_time, rec.duration)
         out['tables'] = tables.as_dict()
         if rec.q_true is not None:
             out['true_deviation'] = max_x_deviation(model, rec.times, rec.q_true, rec.ref_times,
                                                     rec.tool_desired, rec.start_time, rec.duration)
+    return out
+
+
+def _from_recording(model, path: str, rec, counts: dict) -> dict:
+    """The run's tables computed from its MCAP file (the analysis tool's way)."""
+    from .analysis.recording import analyze_run, load_run
+    out = {'recording': path,
+           'recorder': {k: counts.get(k) for k in ('received', 'written', 'files')}}
+    if rec.state != 'succeeded':
+        return out
+    run = load_run(path)
+    moves = [m for m in analyze_run(model, run) if m['goal_id'] == rec.info.get('goal_id')] \
+        or analyze_run(model, run)[-1:]
+    if not moves or 'tables' not in moves[0]:
+        raise GraphError(f'{path}: the recording holds no analysable move '
+                         f'({moves[0].get("error", "no move") if moves else "no move"})')
+    out['tables'] = moves[0]['tables']
+    if 'true_deviation' in moves[0]:
+        out['true_deviation'] = moves[0]['true_deviation']
     return out
 
 
@@ -77,11 +98,22 @@ def print_up(result: dict):
         print('  max tool error:          ' + ' '.join(f'{k} {v:.2e}' for k, v in t['max_tool_error'].items()))
         if 'true_deviation' in result:
             print(f"  true tool deviation (plant): max {result['true_deviation']['norm']:.3e} m")
+    if result.get('recording'):
+        r = result.get('recorder') or {}
+        print(f"  recording: {result['recording']} ({r.get('written')} messages written of "
+              f"{r.get('received')} received); tables computed from it")
     print(f"  logs: {result['logs']}")
 
 
+def default_record_dir(prefix: str) -> str:
+    return os.path.join('recordings', time.strftime(f'{prefix}_%Y%m%d_%H%M%S'))
+
+
 def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 1,
-         env=None, progress=print) -> dict:
+         env=None, progress=print, record_dir: str = '') -> dict:
+    """The four runs, each recorded into ``record_dir`` (``''``: not recorded)."""
+    if record_dir:
+        os.makedirs(record_dir, exist_ok=True)
     base = GraphOptions(config=config)
     runs = {}
     plan = [
@@ -95,7 +127,11 @@ def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 
                                          ideal_sensing=True, perturbation_percent=perturbation,
                                          perturbation_seed=perturbation_seed)),
     ]
+    recordings = {}
     for label, options in plan:
+        if record_dir:
+            recordings[label] = os.path.join(record_dir, f'{label}.mcap')
+            options = replace(options, record=recordings[label])
         progress(f'[demo] {label}: starting the graph ...')
         r = run_move(options, 'reference', env=env)
         if r['state'] != 'succeeded':
@@ -109,7 +145,7 @@ def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 
                              'velocity filter, Coulomb friction compensation (computed torque)',
                 'table_9_1': f'seed simulation: masses and inertias perturbed +-{perturbation:g}% '
                              f'(seed {perturbation_seed}), no friction, ideal sensing'},
-            'recording': None}
+            'recording': recordings or None}
 
 
 def print_demo(result: dict):
@@ -144,6 +180,10 @@ def print_demo(result: dict):
     print(f"  ratio response/hand        {tr / hd:10.2f}  {seed['table_9_1']['response_time'] / seed['table_9_1']['hand_tuned']:10.2f}")
     rtfs = [r['real_time_factor'] for r in runs.values()]
     print(f"\nReal-time factor of the graph (lockstep): {min(rtfs):.2f}..{max(rtfs):.2f}")
+    if result.get('recording'):
+        print('Recordings (the tables above are computed from them; `umis analyze FILE` reprints them):')
+        for label, path in result['recording'].items():
+            print(f'  {label:26s} {path}')
 
 
 def to_json(result: dict) -> str:

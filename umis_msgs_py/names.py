@@ -29,6 +29,12 @@ CONTROLLER_TRACKING_ERROR = '/umis/controller/tracking_error' # JointState: q_d 
 CONTROLLER_TOOL_POSE = '/umis/controller/tool_pose'           # geometry_msgs/PoseStamped
 CONTROLLER_STATUS = '/umis/controller/status'                 # diagnostic_msgs/DiagnosticArray
 
+# the boards of one process as one EtherCAT segment: one frame per cycle each way
+# boards -> controller: every joint's measured position, estimated velocity, applied effort
+BOARDS_STATE = '/umis/joint_boards/state'             # sensor_msgs/JointState
+# boards -> plant: per axis [brake, effort per servo period], axis-major (layout.dim[0]: axes)
+BOARDS_DRIVE = '/umis/joint_boards/drive'             # std_msgs/Float64MultiArray
+
 BASE_FRAME = 'base_link'
 
 

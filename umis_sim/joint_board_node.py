@@ -33,7 +33,10 @@ _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: Diagnost
 
 
 class JointBoardNode(Node):
-    def __init__(self, axis=None, overrides=None, **kwargs):
+    """One board. With ``bus`` (a :class:`BoardBus`), its frame, command, report and drive go
+    through the bus's combined topics; its services and diagnostics stay its own."""
+
+    def __init__(self, axis=None, overrides=None, bus=None, **kwargs):
         name = f'joint_board_{axis}' if axis else 'joint_board'
         super().__init__(name, namespace='/umis', parameter_overrides=overrides or [], **kwargs)
         axis = declare(self, 'axis', axis or 0, 'axis number, 1..dof')
@@ -82,11 +85,13 @@ class JointBoardNode(Node):
         self.drive_msg = Float64MultiArray()
         self.drive_msg.layout.dim = [MultiArrayDimension(label=f'{joint.name}: brake, efforts',
                                                          size=periods + 1, stride=periods + 1)]
-        self.pub_state = self.create_publisher(JointState, topics.board_state_topic(axis), topics.CONTROL_QOS)
-        self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(axis), topics.CONTROL_QOS)
+        self.bus = bus
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+        if bus is None:
+            self.pub_state = self.create_publisher(JointState, topics.board_state_topic(axis), topics.CONTROL_QOS)
+            self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(axis), topics.CONTROL_QOS)
+            self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
+            self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
         self.create_service(Trigger, topics.board_reset_service(axis), self.on_reset)
         self.create_service(Trigger, topics.board_fault_service(axis), self.on_inject_fault)
         self.create_timer(min(0.05, max(0.01, self.command_wait / 10.0)), self.check_wait)
@@ -99,7 +104,7 @@ class JointBoardNode(Node):
         except ValueError:
             return
         if cycle == self.answered_cycle:            # the plant sent it again: answer again
-            self.pub_drive.publish(self.drive_msg)
+            self._emit_drive()
             return
         if cycle <= self.cycle:
             return
@@ -108,11 +113,14 @@ class JointBoardNode(Node):
         self.cycle = cycle
         self.cycle_time = topics.stamp_to_ns(msg.header.stamp) * 1e-9
         report = self.board.process_samples(positions, velocities)
-        self.state_msg.header.stamp = msg.header.stamp
-        self.state_msg.position = [report.position]
-        self.state_msg.velocity = [report.velocity]
-        self.state_msg.effort = [report.effort]
-        self.pub_state.publish(self.state_msg)
+        if self.bus is not None:
+            self.bus.report(self.axis, report.position, report.velocity, report.effort)
+        else:
+            self.state_msg.header.stamp = msg.header.stamp
+            self.state_msg.position = [report.position]
+            self.state_msg.velocity = [report.velocity]
+            self.state_msg.effort = [report.effort]
+            self.pub_state.publish(self.state_msg)
         # cycle 0 waits for the command answering report 0, then commands lag `latency`
         self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
         if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
@@ -127,8 +135,8 @@ class JointBoardNode(Node):
         out = self.board.efforts_for_next_cycle(self.cycle_time)
         self.drive_msg.layout.data_offset = self.cycle
         self.drive_msg.data = [float(out.brake[-1])] + list(out.efforts)
-        self.pub_drive.publish(self.drive_msg)
         self.answered_cycle = self.cycle
+        self._emit_drive()
         if self.board.state is not self.last_state:
             self.last_state = self.board.state
             if self.board.state is BoardState.FAULT:
@@ -136,6 +144,12 @@ class JointBoardNode(Node):
             self.publish_diagnostics(self.board.fault_reason or self.board.state.value)
         elif self.cycle % 400 == 0:
             self.publish_diagnostics(self.board.state.value)
+
+    def _emit_drive(self):
+        if self.bus is not None:
+            self.bus.drive(self.axis, self.answered_cycle, self.drive_msg.data)
+        else:
+            self.pub_drive.publish(self.drive_msg)
 
     def check_wait(self):
         if self.pending_since is not None and time.monotonic() - self.pending_since > self.command_wait:
@@ -193,6 +207,80 @@ class JointBoardNode(Node):
         self.pub_diag.publish(arr)
 
 
+class BoardBus(Node):
+    """The boards of one process as one EtherCAT segment (node ``/umis/joint_boards``).
+
+    One plant frame in, dispatched to every board; one combined report out
+    (:data:`topics.BOARDS_STATE`); one combined drive out (:data:`topics.BOARDS_DRIVE`) once
+    every board has answered the cycle; one command in, dispatched to every board. The boards
+    compute exactly what they compute alone: only the messages are merged (12 fewer per cycle
+    each way for six axes).
+    """
+
+    def __init__(self, joint_names, periods: int, **kwargs):
+        super().__init__('joint_boards', namespace='/umis', **kwargs)
+        self.boards = []
+        self.dof = len(joint_names)
+        self.periods = periods
+        self.state_msg = JointState(name=list(joint_names))
+        self.drive_msg = Float64MultiArray()
+        self.drive_msg.layout.dim = [
+            MultiArrayDimension(label='axes', size=self.dof, stride=self.dof * (periods + 1)),
+            MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
+        self._reports = {}
+        self._drives = {}
+        self._in_frame = False
+        self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
+        self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+
+    def on_frame(self, msg):
+        self._reports = {}
+        self._in_frame = True
+        try:
+            for b in self.boards:
+                b.on_frame(msg)
+        finally:
+            self._in_frame = False
+        if len(self._reports) == self.dof:
+            r = [self._reports[a] for a in range(1, self.dof + 1)]
+            self.state_msg.header.stamp = msg.header.stamp
+            self.state_msg.position = [x[0] for x in r]
+            self.state_msg.velocity = [x[1] for x in r]
+            self.state_msg.effort = [x[2] for x in r]
+            self.pub_state.publish(self.state_msg)
+        self._publish_drive_if_complete()
+
+    def on_command(self, msg):
+        for b in self.boards:
+            b.on_command(msg)
+
+    def report(self, axis, position, velocity, effort):
+        self._reports[axis] = (float(position), float(velocity), float(effort))
+
+    def drive(self, axis, cycle, data):
+        self._drives[axis] = (cycle, data)
+        if not self._in_frame:
+            self._publish_drive_if_complete()
+
+    def _publish_drive_if_complete(self):
+        if len(self._drives) < self.dof:
+            return
+        cycles = {c for c, _ in self._drives.values()}
+        if len(cycles) != 1:
+            newest = max(cycles)            # a board still answers an older cycle: wait for it
+            self._drives = {a: v for a, v in self._drives.items() if v[0] == newest}
+            return
+        data = []
+        for a in range(1, self.dof + 1):
+            data.extend(self._drives[a][1])
+        self.drive_msg.layout.data_offset = cycles.pop()
+        self.drive_msg.data = data
+        self.pub_drive.publish(self.drive_msg)
+        self._drives = {}
+
+
 def _spin(nodes):
     executor = EventsExecutor()
     for n in nodes:
@@ -233,9 +321,19 @@ def main_all(args=None):
             dof = load_description(config or None).dof
         except DescriptionError as exc:
             raise StartupError(str(exc)) from None
+        use_bus = declare(probe, 'bus', True, 'one combined frame each way for all boards '
+                          '(joint_boards/state, joint_boards/drive) instead of per-axis topics')
+        periods = declare(probe, 'periods_per_cycle', 5, 'servo periods per controller cycle')
         probe.destroy_node()
+        bus = None
+        if use_bus:
+            description = load_description(config or None)
+            bus = BoardBus(description.joint_names, periods)
+            nodes.append(bus)
         for axis in range(1, dof + 1):
-            nodes.append(JointBoardNode(axis, [Parameter('axis', value=axis)]))
+            nodes.append(JointBoardNode(axis, [Parameter('axis', value=axis)], bus=bus))
+        if bus is not None:
+            bus.boards = nodes[1:]
         _spin(nodes)
     except StartupError as exc:
         print(f'joint_boards: cannot start: {exc}', file=sys.stderr)

@@ -82,6 +82,7 @@ class PlantNode(Node):
         for axis in range(1, self.dof + 1):
             self.create_subscription(Float64MultiArray, topics.board_drive_topic(axis),
                                      lambda msg, a=axis: self._on_drive(a, msg), topics.CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, self._on_bus_drive, topics.CONTROL_QOS)
         state = self.plant.read()
         self.samples = (np.tile(state.positions, (self.periods_per_cycle, 1)),
                         np.tile(state.velocities, (self.periods_per_cycle, 1)),
@@ -99,6 +100,20 @@ class PlantNode(Node):
                                    f'got {len(data)}; ignored', throttle_duration_sec=1.0)
             return
         self.drives[axis] = (int(msg.layout.data_offset), bool(data[0]), np.asarray(data[1:]))
+
+    def _on_bus_drive(self, msg: Float64MultiArray):
+        n = self.periods_per_cycle + 1
+        data = np.asarray(msg.data)
+        if data.size != n * self.dof or not np.isfinite(data).all():
+            self.get_logger().warn(f'joint_boards/drive: expected {n * self.dof} finite values '
+                                   f'({self.dof} axes x [brake, {n - 1} efforts]), got {data.size}; ignored',
+                                   throttle_duration_sec=1.0)
+            return
+        cycle = int(msg.layout.data_offset)
+        rows = data.reshape(self.dof, n)
+        for axis in range(1, self.dof + 1):
+            row = rows[axis - 1]
+            self.drives[axis] = (cycle, bool(row[0]), row[1:])
 
     def publish_cycle(self):
         """/clock, the encoder frame and the true joint states at t_k."""
@@ -145,7 +160,8 @@ class PlantNode(Node):
     def graph_ready(self) -> bool:
         if self.count_subscribers(topics.PLANT_FRAME) < 1:
             return False
-        if any(self.count_publishers(topics.board_drive_topic(a)) < 1 for a in range(1, self.dof + 1)):
+        if self.count_publishers(topics.BOARDS_DRIVE) < 1 and any(
+                self.count_publishers(topics.board_drive_topic(a)) < 1 for a in range(1, self.dof + 1)):
             return False
         if not all(self.count_publishers(t) >= 1 for t in self.required_publishers if t):
             return False
