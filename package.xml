@@ -5,7 +5,8 @@
   <version>0.1.0</version>
   <description>
     Software-in-the-loop emulator of the UMIS 6-axis arm's controller stack: robot model,
-    trajectory, computed-torque control, per-axis joint boards and a pybullet plant.
+    trajectory, computed-torque control, per-axis joint boards, a pybullet plant, and an
+    MCAP recorder with replay and the seed's analysis tools.
   </description>
   <maintainer email="dev@umis-sil.invalid">UMIS SIL developers</maintainer>
   <license>Apache-2.0</license>
@@ -25,8 +26,12 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

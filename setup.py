@@ -26,7 +26,8 @@ setup(
         'pyyaml>=6',
         'numba>=0.60',
         'pybullet==3.2.7',
-        'mcap>=1.6,<2',
+        'mcap>=1.6,<2',          # recordings; brings zstandard and lz4 for the chunks
+        'matplotlib>=3.8',       # umis analyze --plots: the seed's figures as PNG
     ],
     extras_require={
         'ros': [
@@ -36,6 +37,9 @@ setup(
         ],
         'test': [
             'pytest>=8',
+            # the two independent MCAP readers the recordings are checked against
+            'mcap-ros2-support==0.6.0',
+            'rosbags==0.11.9',
         ],
     },
     entry_points={
@@ -46,6 +50,8 @@ setup(
             'joint_boards = umis_sim.joint_board_node:main_all',
             'controller = umis_control.controller_node:main',
             'trajectory = umis_control.trajectory_node:main',
+            'recorder = umis_sim.recorder_node:main',
+            'replay = umis_sim.replay_node:main',
         ],
     },
 )

@@ -138,7 +138,7 @@ class Recording:
         try:
             for _, channel, message in self._reader.iter_messages(
                     topics=list(topics) if topics is not None else None,
-                    start_time=start_ns, end_time=end_ns, log_time_order=True):
+                    starting_at=start_ns, ending_before=end_ns, log_time_order=True):
                 info = by_id.get(channel.id)
                 if info is not None:
                     yield info, message.log_time, message.publish_time, message.data
