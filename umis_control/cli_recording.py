@@ -90,7 +90,8 @@ def cmd_replay(args) -> int:
     rate = 0.0 if args.fast else args.rate
     with Recording(args.file) as rec:        # bad input fails here, before any node starts
         plan_replay(rec, args.topics or (), args.start, args.end, rate, not args.no_clock)
-    params = {'file': args.file, 'rate': rate, 'clock': not args.no_clock, 'delay': args.delay}
+    params = {'file': args.file, 'rate': rate, 'clock': not args.no_clock, 'delay': args.delay,
+              'wait_for_subscribers': args.wait_subscribers}
     if args.topics:
         params['topics'] = list(args.topics)
     if args.start is not None:
@@ -255,6 +256,8 @@ def add_parsers(sub, finite_float):
     p.add_argument('--end', type=finite_float, default=None, help='s from the first message')
     p.add_argument('--no-clock', action='store_true', help='do not publish /clock')
     p.add_argument('--delay', type=finite_float, default=1.0, help='wall s for subscribers to match first')
+    p.add_argument('--wait-subscribers', action='store_true',
+                   help='first wait (up to 30 s) until every replayed topic has a subscriber')
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('analyze', help="the seed's tables 10.1-10.4 of a recording; two: side by side")

@@ -87,8 +87,6 @@ class RecorderNode(Node):
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.flush_period, self.writer.flush, clock=wall)
         self.create_timer(discovery, self.discover, clock=wall)
-        if self.sim_time:
-            self._subscribe(T.CLOCK, 'rosgraph_msgs/msg/Clock', force=True)
         self.discover()
         self.get_logger().info(f'recording to {self.writer.files[0]} '
                                f'({"all topics" if self.selection.everything else "selected topics"}, '
@@ -100,6 +98,8 @@ class RecorderNode(Node):
             if topic in self.subscriptions_by_topic or topic in self.skipped:
                 continue
             if not self.selection.wants(topic):
+                if topic == T.CLOCK and self.sim_time:      # the log time, not recorded
+                    self._subscribe(topic, types[0], record=False)
                 continue
             if len(types) != 1:
                 self._skip(topic, f'published with several types {types}')
@@ -110,11 +110,11 @@ class RecorderNode(Node):
         self.skipped[topic] = reason
         self.get_logger().error(f'not recording {topic}: {reason}')
 
-    def _subscribe(self, topic: str, type_name: str, force: bool = False):
+    def _subscribe(self, topic: str, type_name: str, record: bool = True):
         if topic in self.subscriptions_by_topic:
             return
         pubs = self.get_publishers_info_by_topic(topic)
-        if not pubs and not force:
+        if not pubs:
             return                      # a subscriber-only topic: wait for a publisher
         try:
             cls = message_class(type_name)
@@ -132,10 +132,17 @@ class RecorderNode(Node):
                          else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if policy['durability'] == 'transient_local'
                          else DurabilityPolicy.VOLATILE)
+        is_clock = topic == T.CLOCK and self.sim_time
+        if not record:
+            def on_clock(data):
+                if len(data) >= 12:
+                    self.now_ns = int.from_bytes(data[4:8], 'little', signed=True) * 1_000_000_000 \
+                        + int.from_bytes(data[8:12], 'little')
+            self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_clock, qos, raw=True)
+            return
         info = self.writer.add_channel(topic, type_name, definition,
                                        bag_qos.dump_profiles(offered), thash)
         counter = self.counters.setdefault(topic, TopicCounter())
-        is_clock = topic == T.CLOCK and self.sim_time
         writer, sim = self.writer, self.sim_time
 
         # rclpy 7.1.6's EventsExecutor fails on callbacks that take the message info

@@ -45,6 +45,9 @@ class ReplayNode(Node):
         self.rate = declare(self, 'rate', 1.0, 'speed: 1 real time, 2 twice as fast, 0 as fast as possible')
         self.publish_clock = declare(self, 'clock', True, 'publish /clock from the log times')
         self.delay = declare(self, 'delay', 1.0, 'wall seconds to let subscribers match before the first message')
+        self.wait_subscribers = declare(self, 'wait_for_subscribers', False,
+                                        'before the delay, wait until every replayed topic has a subscriber')
+        self.wait_timeout = declare(self, 'wait_timeout', 30.0, 'wall seconds to wait for the subscribers')
         try:
             self.recording = Recording(path)
             self.plan = plan_replay(self.recording, topics, start or None,
@@ -67,6 +70,16 @@ class ReplayNode(Node):
 
     def run(self) -> dict:
         """Publish the window; returns the counts. Ends early if ROS shuts down."""
+        if self.wait_subscribers:
+            deadline = time.monotonic() + self.wait_timeout
+            while rclpy.ok() and time.monotonic() < deadline:
+                lonely = [t for t, p in self.publishers_by_topic.items() if p.get_subscription_count() < 1]
+                if not lonely:
+                    break
+                time.sleep(0.05)
+            else:
+                self.get_logger().warn(f'no subscriber on {", ".join(lonely)} after '
+                                       f'{self.wait_timeout:g} s; replaying anyway')
         time.sleep(max(0.0, self.delay))
         clock = Clock()
         last_clock = None
