@@ -44,11 +44,11 @@ def plan_replay(recording: Recording, topics=(), start: float = None, end: float
         raise RecordingError(f'{recording.path}: nothing to replay')
     t0 = recording.start_ns + int((start or 0.0) * 1e9)
     t1 = recording.end_ns if end is None else recording.start_ns + int(end * 1e9)
-    if t1 < t0:
-        raise RecordingError(f'window: end {end} s is before start {start} s')
     if start is not None and t0 > recording.end_ns:
         raise RecordingError(f'window: start {start} s is after the end of the recording '
                              f'({recording.duration:.3f} s)')
+    if t1 < t0:
+        raise RecordingError(f'window: end {end} s is before start {start} s')
     return ReplayPlan(chosen, t0, t1, float(rate))
 
 

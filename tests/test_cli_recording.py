@@ -1,0 +1,85 @@
+"""Bad input to the recording commands: a clear message naming what was wrong, exit code 2,
+nothing overwritten, no node started."""
+import os
+
+import pytest
+
+from test_bag import _write
+from umis_control.cli import main as umis_main
+
+
+@pytest.fixture
+def files(tmp_path):
+    text = tmp_path / 'notes.mcap'
+    text.write_text('not a recording')
+    other = tmp_path / 'other.mcap'           # a valid MCAP without the graph's topics
+    _write(other, n=50)
+    data = other.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(data[:len(data) // 2])
+    keep = tmp_path / 'keep.csv'
+    keep.write_text('precious')
+    return {'text': str(text), 'other': str(other), 'cut': str(cut), 'keep': str(keep), 'dir': tmp_path}
+
+
+def _run(capsys, argv):
+    code = umis_main(argv)
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize('command', ['analyze', 'export', 'replay', 'recover'])
+def test_a_file_that_is_not_mcap(files, capsys, command):
+    argv = [command, files['text']] + (['-o', str(files['dir'] / 'x.csv')] if command == 'export' else [])
+    code, err = _run(capsys, argv)
+    assert code == 2 and 'not an MCAP file' in err and 'notes.mcap' in err
+    assert not os.path.exists(files['dir'] / 'x.csv')
+
+
+@pytest.mark.parametrize('command', ['analyze', 'replay'])
+def test_a_truncated_file_points_to_recover(files, capsys, command):
+    code, err = _run(capsys, [command, files['cut']])
+    assert code == 2 and 'truncated' in err and 'umis recover' in err
+
+
+def test_a_recording_without_the_topics_the_analysis_needs(files, capsys):
+    code, err = _run(capsys, ['analyze', files['other']])
+    assert code == 2
+    assert '/umis/controller/joint_states' in err and '/umis/trajectory/status' in err
+    assert '/js' in err                                  # and what the file has instead
+
+
+def test_unknown_topic_to_replay_starts_nothing(files, capsys):
+    code, err = _run(capsys, ['replay', files['other'], '--topics', '/js', '/no/such/topic'])
+    assert code == 2 and '/no/such/topic' in err and '/js' in err
+
+
+def test_bad_replay_window_and_rate(files, capsys):
+    code, err = _run(capsys, ['replay', files['other'], '--start', '100'])
+    assert code == 2 and 'after the end' in err
+    code, err = _run(capsys, ['replay', files['other'], '--rate', '-1'])
+    assert code == 2 and 'rate' in err
+
+
+def test_export_refuses_unknown_signals_and_existing_output(files, capsys):
+    code, err = _run(capsys, ['export', files['other'], '-o', str(files['dir'] / 'a.csv'),
+                              '--signals', 'position,torque_of_doom'])
+    assert code == 2 and 'torque_of_doom' in err and 'effort' in err
+    code, err = _run(capsys, ['export', files['other'], '-o', files['keep']])
+    assert code == 2 and 'exists already' in err
+    assert open(files['keep']).read() == 'precious'
+
+
+def test_recover_and_record_never_overwrite(files, capsys):
+    code, err = _run(capsys, ['recover', files['cut'], '-o', files['keep']])
+    assert code == 2 and 'exists already' in err and open(files['keep']).read() == 'precious'
+    code, err = _run(capsys, ['recover', files['cut'], '-o', files['cut']])
+    assert code == 2 and 'must differ' in err
+    size = os.path.getsize(files['other'])
+    code, err = _run(capsys, ['record', '-o', files['other']])
+    assert code == 2 and 'exists already' in err and os.path.getsize(files['other']) == size
+
+
+def test_recover_reports_what_it_saved(files, capsys):
+    code = umis_main(['recover', files['cut']])
+    out = capsys.readouterr().out
+    assert code == 0 and 'saved' in out and 'messages' in out and 'cut.recovered.mcap' in out
