@@ -1,19 +1,34 @@
 """The whole UMIS graph for full ROS 2 installs: ros2 launch umis umis.launch.py
 
 Arguments: config (robot YAML, empty: shipped), law, gains, mode (lockstep|realtime),
-ideal_sensing, move (a named move of the config, sent once the graph holds; empty: none).
+ideal_sensing, move (a named move of the config, sent once the graph holds; empty: none),
+record (an MCAP file: the recorder runs and sim time waits for it; empty: no recorder).
 The same graph as `umis up`, which also works without ros2 launch (PyPI installs).
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, TimerAction
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction, TimerAction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 
+def _plant(context, *_):
+    """The plant; with a recorder, time starts once it subscribes to every graph topic."""
+    from umis_control.launcher import recorded_topics
+    from umis_control.model import load_description
+    config = LaunchConfiguration('config').perform(context)
+    record = LaunchConfiguration('record').perform(context)
+    params = {'config': config, 'mode': LaunchConfiguration('mode').perform(context),
+              'required_publishers': ['/umis/effort_command', '/umis/trajectory/reference']}
+    if record:
+        params.update(required_subscriber_node='recorder',
+                      required_subscriber_topics=recorded_topics(load_description(config or None).dof))
+    return [Node(package='umis', executable='plant', output='screen', parameters=[params])]
+
+
 def generate_launch_description():
     args = {name: LaunchConfiguration(name) for name in
-            ('config', 'law', 'gains', 'mode', 'ideal_sensing', 'move')}
+            ('config', 'law', 'gains', 'mode', 'ideal_sensing', 'move', 'record')}
     common = {'config': args['config'], 'mode': args['mode']}
     return LaunchDescription([
         DeclareLaunchArgument('config', default_value=''),
@@ -22,15 +37,17 @@ def generate_launch_description():
         DeclareLaunchArgument('mode', default_value='lockstep'),
         DeclareLaunchArgument('ideal_sensing', default_value='false'),
         DeclareLaunchArgument('move', default_value=''),
+        DeclareLaunchArgument('record', default_value=''),
+        Node(package='umis', executable='recorder', output='screen',
+             parameters=[{'output': args['record'], 'use_sim_time': True}],
+             condition=IfCondition(PythonExpression(["'", args['record'], "' != ''"]))),
         Node(package='umis', executable='joint_boards', output='screen',
              parameters=[dict(common, ideal_sensing=args['ideal_sensing'])]),
         Node(package='umis', executable='controller', output='screen',
              parameters=[dict(common, law=args['law'], gains=args['gains'])]),
         Node(package='umis', executable='trajectory', output='screen',
              parameters=[{'config': args['config']}]),
-        Node(package='umis', executable='plant', output='screen',
-             parameters=[dict(common, required_publishers=['/umis/effort_command',
-                                                           '/umis/trajectory/reference'])]),
+        OpaqueFunction(function=_plant),
         TimerAction(period=5.0, actions=[ExecuteProcess(
             cmd=['ros2', 'topic', 'pub', '--once', '/umis/trajectory/named_goal',
                  'std_msgs/msg/String', PythonExpression(["\"{data: '", args['move'], "'}\""])],

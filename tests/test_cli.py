@@ -113,6 +113,6 @@ def test_launch_file_starts_the_installed_executables():
     executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
                    for kw in node.keywords if kw.arg == 'executable'}
     setup = (root / 'setup.py').read_text()
-    assert executables == {'joint_boards', 'controller', 'trajectory', 'plant'}
+    assert executables == {'joint_boards', 'controller', 'trajectory', 'plant', 'recorder'}
     for exe in executables:
         assert f"'{exe} = " in setup
