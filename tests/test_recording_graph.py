@@ -220,18 +220,23 @@ def test_sigkill_loses_at_most_the_last_second_and_recover_saves_the_rest(ros_en
 def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_run, ros_env, tmp_path):
     out = str(tmp_path / 'replayed.mcap')
     picked = [topics.CONTROLLER_JOINT_STATES, topics.TRAJECTORY_STATUS]
+    with Recording(recorded_run['path']) as src:          # a window around the move's start
+        accepted = [t for t, m in src.decoded(topics.TRAJECTORY_STATUS)
+                    if m['status'][0]['values'][0]['value'] == 'accepted'][0]
+        start = max(0.0, (accepted - src.start_ns) * 1e-9 - 0.5)
+    end = start + 2.5
     log = open(tmp_path / 'log.txt', 'w')
     recorder = subprocess.Popen([os.path.join(BIN, 'umis'), 'record', '-o', out, '--topics',
                                  topics.CLOCK, *picked], env=ros_env, stdout=log, stderr=subprocess.STDOUT)
     try:
         time.sleep(1.0)
         replay = subprocess.run([os.path.join(BIN, 'umis'), 'replay', recorded_run['path'], '--rate', '4',
-                                 '--topics', *picked, '--start', '0.5', '--end', '3.0', '--wait-subscribers', '--delay', '0.5'],
+                                 '--topics', *picked, '--start', f'{start:.4f}', '--end', f'{end:.4f}', '--wait-subscribers', '--delay', '0.5'],
                                 env=ros_env, capture_output=True, text=True, timeout=120)
         assert replay.returncode == 0, replay.stderr
         time.sleep(0.5)
     finally:
-        recorder.send_signal(signal.SIGINT)
+        recorder.send_signal(signal.SIGTERM)          # SIGTERM finishes the file too
         try:
             recorder.wait(timeout=20)
         except subprocess.TimeoutExpired:
@@ -240,8 +245,8 @@ def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_
         log.close()
     assert recorder.returncode == 0, (tmp_path / 'log.txt').read_text()[-2000:]
     with Recording(recorded_run['path']) as src:
-        t0 = src.start_ns + int(0.5e9)
-        t1 = src.start_ns + int(3.0e9)
+        t0 = src.start_ns + int(float(f'{start:.4f}') * 1e9)
+        t1 = src.start_ns + int(float(f'{end:.4f}') * 1e9)
         src_dec = src.decoder(topics.CONTROLLER_JOINT_STATES)
         original = sorted((t, tuple(src_dec.decode(d)['position']))
                           for _, t, _, d in src.messages([topics.CONTROLLER_JOINT_STATES], t0, t1 + 1))

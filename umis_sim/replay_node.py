@@ -73,7 +73,10 @@ class ReplayNode(Node):
         if self.wait_subscribers:
             deadline = time.monotonic() + self.wait_timeout
             while rclpy.ok() and time.monotonic() < deadline:
-                lonely = [t for t, p in self.publishers_by_topic.items() if p.get_subscription_count() < 1]
+                waiting = dict(self.publishers_by_topic)
+                if self.pub_clock is not None:
+                    waiting[T.CLOCK] = self.pub_clock
+                lonely = [t for t, p in waiting.items() if p.get_subscription_count() < 1]
                 if not lonely:
                     break
                 time.sleep(0.05)
