@@ -8,8 +8,10 @@ of that instant from the trajectory node's stream (holding when there is none), 
 the law, publishes the command first, then what it measured, its tracking error and the
 measured tool pose. Board data older than ``max_data_age`` or a board in fault
 (/diagnostics) stops the move and holds; the status topic says why.
-In lockstep, a cycle whose reference sample is due but not yet received waits for it (up to
-``reference_wait`` wall seconds), so that runs are repeatable.
+In lockstep the trajectory node is a participant of every cycle: it sends, for every
+instant, a sample or an empty "no move" message (4 cycles ahead), and a cycle waits until
+the stream has covered its instant (up to ``reference_wait`` wall seconds). So a move starts
+at the same cycle whatever the machine's load, and runs are repeatable.
 """
 from __future__ import annotations
 
@@ -46,7 +48,9 @@ class ControllerNode(Node):
         friction_velocity = declare(self, 'friction_velocity', 'desired',
                                     "velocity whose sign F uses: 'desired' or 'measured'")
         self.mode = declare(self, 'mode', 'lockstep', "'lockstep' (wait for due reference samples) or 'realtime'")
-        self.reference_wait = declare(self, 'reference_wait', 0.5, 'lockstep: wall seconds to wait for a due reference sample')
+        self.reference_wait = declare(self, 'reference_wait', 5.0,
+                                      'lockstep: wall seconds to wait for the reference stream to cover a cycle '
+                                      '(it pauses while the trajectory node plans a goal)')
         max_age = declare(self, 'max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)')
         if self.law_name not in LAWS:
             raise StartupError(f'parameter law: expected one of {LAWS}, got {self.law_name!r}')
@@ -72,6 +76,8 @@ class ControllerNode(Node):
         except (ValueError, KeyError) as exc:
             raise StartupError(str(exc)) from None
         self.supervisor = None                  # built on the first complete set of reports
+        self.stream_covered_ns = -1             # the reference stream's latest instant
+        self.stream_alive = False               # lockstep waits for the stream once it has spoken
         self.reports = {}                       # stamp ns -> {axis: (q, qd)}
         self.last_report = {}                   # axis -> (stamp ns, q, qd)
         self.references = {}                    # stamp ns -> ReferenceSample
@@ -140,6 +146,10 @@ class ControllerNode(Node):
         self.try_cycle(t)
 
     def on_reference(self, msg: JointTrajectory):
+        t = topics.stamp_to_ns(msg.header.stamp)
+        if not msg.points:                     # "no move at t": the stream covers t
+            self._covered(t)
+            return
         if len(msg.points) != 2 or list(msg.joint_names) != self.joint_names:
             self.get_logger().warn('reference: expected 2 points (sample, end) for joints '
                                    f'{self.joint_names}; ignored', throttle_duration_sec=1.0)
@@ -160,7 +170,20 @@ class ControllerNode(Node):
             self.get_logger().warn('reference: non-finite values; ignored', throttle_duration_sec=1.0)
             return
         self.references[t] = sample
-        if self.pending is not None and self.pending[0] == t:
+        self._covered(t)
+
+    def _covered(self, t: int):
+        self.stream_covered_ns = max(self.stream_covered_ns, t)
+        self.stream_alive = True
+        if self.pending is not None and self.pending[0] <= t:
+            self.try_cycle(self.pending[0])
+            self._run_ready()
+
+    def _run_ready(self):
+        """Complete report sets that arrived while an older cycle waited, in order."""
+        for t in sorted(k for k, e in self.reports.items() if len(e) == self.dof and k > self.last_cycle_ns):
+            if self.pending is not None:
+                return
             self.try_cycle(t)
 
     def on_diagnostics(self, msg: DiagnosticArray):
@@ -179,20 +202,34 @@ class ControllerNode(Node):
         return self.active_end_ns >= t
 
     def try_cycle(self, t: int):
-        if t not in self.references and self.reference_due(t) and self.mode == 'lockstep' \
-                and self.supervisor is not None and self.supervisor.mode == 'tracking':
+        if self.pending is not None and self.pending[0] < t:
+            return                  # an older cycle waits for the stream: this one runs after it
+        waiting = self.mode == 'lockstep' and (
+            (self.stream_alive and self.stream_covered_ns < t)       # the stream has not reached t
+            or (t not in self.references and self.reference_due(t)
+                and self.supervisor is not None and self.supervisor.mode == 'tracking'))
+        if waiting:
             if self.pending is None or self.pending[0] != t:
                 self.pending = (t, time.monotonic())
             return
+        self.pending = None
         self.run_cycle(t)
 
     def check_pending(self):
         if self.pending is not None and time.monotonic() - self.pending[1] > self.reference_wait:
             t = self.pending[0]
-            self.get_logger().error(f'reference sample for t = {t * 1e-9:.4f} s did not arrive '
-                                    f'within {self.reference_wait} s: stopping the move')
-            self.active_end_ns = -1
-            self.run_cycle(t, 'reference stream interrupted')
+            self.pending = None
+            self.stream_alive = False          # no more waiting until the stream speaks again
+            if self.reference_due(t) and self.supervisor is not None and self.supervisor.mode == 'tracking':
+                self.get_logger().error(f'reference sample for t = {t * 1e-9:.4f} s did not arrive '
+                                        f'within {self.reference_wait} s: stopping the move')
+                self.active_end_ns = -1
+                self.run_cycle(t, 'reference stream interrupted')
+            else:
+                self.get_logger().warn(f'the reference stream has not covered t = {t * 1e-9:.4f} s '
+                                       f'within {self.reference_wait} s; holding without it')
+                self.run_cycle(t)
+            self._run_ready()
 
     def check_stale(self):
         """Run the oldest incomplete cycle once a newer one shows its data is too old."""

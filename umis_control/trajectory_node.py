@@ -67,6 +67,8 @@ class TrajectoryNode(Node):
         self.goal_count = 0
         self.ref = JointTrajectory(joint_names=list(self.joint_names))
         self.ref.points = [JointTrajectoryPoint(), JointTrajectoryPoint()]
+        self.idle_ref = JointTrajectory(joint_names=list(self.joint_names))   # no points: no move
+        self.covered_ns = None          # the latest instant the stream has covered
         self.tool_msg = PoseStamped()
         self.tool_msg.header.frame_id = topics.BASE_FRAME
         self.pub_ref = self.create_publisher(JointTrajectory, topics.REFERENCE, topics.CONTROL_QOS)
@@ -206,6 +208,18 @@ class TrajectoryNode(Node):
     def on_clock(self, msg: Clock):
         self.now_ns = topics.stamp_to_ns(msg.clock)
         self.stream()
+        self.mark_idle()
+
+    def mark_idle(self):
+        """An empty reference ("no move at t") for every instant up to the horizon that no
+        sample covers: the controller's lockstep cycle waits until the stream reaches it."""
+        horizon = self.now_ns + self.lead * self.period_ns
+        t = self.now_ns if self.covered_ns is None else self.covered_ns + self.period_ns
+        while t <= horizon:
+            topics.set_stamp(self.idle_ref.header.stamp, t)
+            self.pub_ref.publish(self.idle_ref)
+            t += self.period_ns
+        self.covered_ns = horizon if self.covered_ns is None else max(self.covered_ns, horizon)
 
     def stream(self):
         if self.move is None or self.now_ns is None:
@@ -231,6 +245,7 @@ class TrajectoryNode(Node):
             topics.set_duration(p.time_from_start, trajectory.times[k])
             topics.set_stamp(self.ref.header.stamp, t)
             self.pub_ref.publish(self.ref)
+            self.covered_ns = t if self.covered_ns is None else max(self.covered_ns, t)
             self.tool_msg.header.stamp = self.ref.header.stamp
             topics.set_pose(self.tool_msg.pose, trajectory.tool_poses[k])
             self.pub_tool.publish(self.tool_msg)

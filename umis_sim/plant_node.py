@@ -115,10 +115,14 @@ class PlantNode(Node):
             row = rows[axis - 1]
             self.drives[axis] = (cycle, bool(row[0]), row[1:])
 
-    def publish_cycle(self):
-        """/clock, the encoder frame and the true joint states at t_k."""
+    def publish_cycle(self, resend: bool = False):
+        """/clock, the encoder frame and the true joint states at t_k (``resend``: the frame only,
+        for boards that missed it: everything else was delivered and must not repeat)."""
         t_ns = self.cycle * self.cycle_period_ns
         pos, vel, eff = self.samples
+        if resend:
+            self.pub_frame.publish(self.frame)
+            return
         topics.set_stamp(self.clock.clock, t_ns)
         self.pub_clock.publish(self.clock)
         topics.set_stamp(self.frame.header.stamp, t_ns)
@@ -207,7 +211,7 @@ def run_lockstep(node: PlantNode, executor):
                                  boards=','.join(map(str, missing)))
                 break
             if now - last_send > 0.25:      # a frame lost to discovery: send it again
-                node.publish_cycle()
+                node.publish_cycle(resend=True)
                 last_send = now
             _spin_for(executor, 0.001)
         else:
