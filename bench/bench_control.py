@@ -11,7 +11,10 @@
      the set-up of the previous release);
    - the boards' combined frames (joint_boards/state, joint_boards/drive), same monitor;
    - combined frames and the MCAP recorder on every topic (what `umis up` and the demo run).
-   And the controller node's own per-cycle compute time from its log.
+   The figure is the motion's (from the goal's acceptance to the end); the one counting the
+   planning of the goal (about 0.6 s of wall time, during which lockstep sim time waits for
+   the trajectory node) is printed beside it. And the controller node's own per-cycle
+   compute time from its log.
 """
 import argparse
 import os
@@ -80,12 +83,13 @@ def main():
     setups = [('per-axis board topics, monitor (reference)', lambda tmp, i: GraphOptions(extra_board_params={'bus': False})),
               ('combined board frames, monitor', lambda tmp, i: GraphOptions()),
               ('combined board frames, MCAP recorder', lambda tmp, i: GraphOptions(record=os.path.join(tmp, f'r{i}.mcap')))]
-    medians = {}
+    medians, planning = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(a.runs):                 # interleaved: machine noise hits every set-up alike
             for label, make in setups:
                 r = run_move(make(tmp, i), 'reference')
                 medians.setdefault(label, []).append(r['real_time_factor'])
+                planning.setdefault(label, []).append(r['real_time_factor_with_planning'])
                 try:
                     with open(os.path.join(r['logs'], 'controller.log')) as f:
                         m = re.search(r'control law ([0-9.]+) us median, ([0-9.]+) us p99', f.read())
@@ -98,7 +102,8 @@ def main():
         rtfs = medians[label]
         med = statistics.median(rtfs)
         print(f'  whole graph, lockstep, reference move, {label}: real-time factor median {med:.3f} '
-              f'({min(rtfs):.3f}..{max(rtfs):.3f}), x{med / ref_rtf:.2f} the reference')
+              f'({min(rtfs):.3f}..{max(rtfs):.3f}), x{med / ref_rtf:.2f} the reference; '
+              f'{statistics.median(planning[label]):.3f} counting the goal\'s planning (sim time waits for it)')
     if node_times:
         print(f'  controller node, law + supervisor per cycle: median {statistics.median(t[0] for t in node_times):.1f} us, '
               f'p99 {statistics.median(t[1] for t in node_times):.1f} us')

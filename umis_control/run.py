@@ -42,8 +42,18 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
         monitor.wait_for_graph(graph, hold=hold)
         up = time.monotonic() - wall0
         sim0, wall1 = monitor.last_measured_time, time.monotonic()
-        rec = monitor.run_goal(lambda: monitor.send_named(move), move, graph, settle=settle)
-        rtf = (monitor.last_measured_time - sim0) / (time.monotonic() - wall1)
+        accepted = {}
+
+        def note_acceptance(mon, statuses):      # planning ends: the motion's own pace from here
+            if not accepted and any(st[1] == 'accepted' for st in statuses):
+                accepted.update(sim=mon.last_measured_time, wall=time.monotonic())
+
+        rec = monitor.run_goal(lambda: monitor.send_named(move), move, graph, settle=settle,
+                               during=note_acceptance)
+        wall2 = time.monotonic()
+        rtf_all = (monitor.last_measured_time - sim0) / (wall2 - wall1)
+        rtf = ((monitor.last_measured_time - accepted['sim']) / (wall2 - accepted['wall'])
+               if accepted and wall2 > accepted['wall'] else rtf_all)
     finally:
         if monitor is not None:
             monitor.close()
@@ -51,6 +61,7 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
     out = {'move': move, 'state': rec.state, 'reason': rec.reason, 'law': options.law,
            'gains': options.gains, 'start_time': rec.start_time, 'duration': rec.duration,
            'startup_wall_s': round(up, 2), 'real_time_factor': round(rtf, 3),
+           'real_time_factor_with_planning': round(rtf_all, 3),
            'logs': graph.log_dir, 'record': rec}
     if options.record:
         out.update(_from_recording(model, options.record, rec, graph.recorder_counts()))

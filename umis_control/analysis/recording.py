@@ -71,12 +71,11 @@ class RunSignals:
         """The plant's state at the controller's instants (None without plant data)."""
         if self.q_true is None:
             return None, None
-        idx = {int(t): i for i, t in enumerate(np.round(self.true_times * 1e9).astype(np.int64))}
-        pairs = [(k, idx[int(t)]) for k, t in enumerate(np.round(self.times * 1e9).astype(np.int64))
-                 if int(t) in idx]
-        if not pairs:
+        ct = np.round(self.times * 1e9).astype(np.int64)
+        tt = np.round(self.true_times * 1e9).astype(np.int64)
+        _, k, j = np.intersect1d(ct, tt, return_indices=True)
+        if len(k) == 0:
             return None, None
-        k, j = np.array(pairs).T
         return self.times[k], self.q_true[j]
 
 
@@ -182,9 +181,12 @@ def analyze_run(model, run: RunSignals) -> list:
     """Tables 10.1-10.4 (and the true deviation of table 9.1) for every move of the run.
 
     Each move's record runs from its start to the next move's start or the end of the file:
-    the steady-state errors are its last sample, as the seed measured at rest.
+    the steady-state errors are its last sample, as the seed measured at rest. Each move
+    sees only its own slice of the reference stream and of the plant's states (linear in
+    the length of the file).
     """
     out = []
+    t_true, q_true = run.true_at_controller_times()
     for i, move in enumerate(run.moves):
         following = run.moves[i + 1] if i + 1 < len(run.moves) else None
         idx = run.window(move, following)
@@ -194,17 +196,18 @@ def analyze_run(model, run: RunSignals) -> list:
             entry['error'] = 'no controller sample inside the move'
             out.append(entry)
             continue
+        lo, hi = np.searchsorted(run.ref_times, [move.start_time - 1e-6, move.end_time + 1e-6])
+        ref_times, tool_desired = run.ref_times[lo:hi], run.tool_desired[lo:hi]
         try:
             tables = move_tables(model, run.times[idx], run.q_measured[idx], run.error[idx],
-                                 run.ref_times, run.tool_desired, move.start_time, move.duration)
+                                 ref_times, tool_desired, move.start_time, move.duration)
             entry['tables'] = tables.as_dict()
         except ValueError as exc:
             entry['error'] = str(exc)
-        t_true, q_true = run.true_at_controller_times()
         if q_true is not None:
             sel = (t_true >= move.start_time - 1e-9) & (t_true <= move.end_time + 1e-9)
-            if sel.any():
-                entry['true_deviation'] = max_x_deviation(model, t_true[sel], q_true[sel], run.ref_times,
-                                                          run.tool_desired, move.start_time, move.duration)
+            if sel.any() and len(ref_times):
+                entry['true_deviation'] = max_x_deviation(model, t_true[sel], q_true[sel], ref_times,
+                                                          tool_desired, move.start_time, move.duration)
         out.append(entry)
     return out
