@@ -53,9 +53,19 @@ def singularity_measures(model: RobotModel, q) -> SingularityMeasures:
     model.require_decoupled('singularity_measures')
     frames = forward_kinematics(model, q)
     w = frames[4, :3, 3]
-    j11 = np.column_stack([np.cross(frames[i, :3, 2], w - frames[i, :3, 3]) for i in range(3)])
-    j22 = np.column_stack([frames[i, :3, 2] for i in range(3, 6)])
-    return SingularityMeasures(float(np.linalg.det(j11)), float(np.linalg.det(j22)))
+    # columns z_i x (w - o_i) for i = 0, 1, 2 and z_3, z_4, z_5; det[a b c] = a . (b x c)
+    # (written out: np.cross and np.linalg.det cost ~40 us each on 3-vectors)
+    cols = [_cross(frames[i, :3, 2], w - frames[i, :3, 3]) for i in range(3)]
+    return SingularityMeasures(_triple(*cols), _triple(frames[3, :3, 2], frames[4, :3, 2], frames[5, :3, 2]))
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _triple(a, b, c) -> float:
+    bc = _cross(b, c)
+    return float(a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2])
 
 
 def check_singularity(model: RobotModel, q) -> SingularityMeasures:
