@@ -120,14 +120,18 @@ class ControllerNode(Node):
         t = topics.stamp_to_ns(msg.header.stamp)
         if t <= self.last_cycle_ns:
             return
-        q, qd = float(msg.position[0]), float(msg.velocity[0])
-        self.last_report[axis] = (t, q, qd)
-        entry = self.reports.setdefault(t, {})
-        entry[axis] = (q, qd)
-        if len(entry) == self.dof:
+        if len(self._take_reports(t, [(axis, msg.position[0], msg.velocity[0])])) == self.dof:
             self.try_cycle(t)
         else:
             self.check_stale()
+
+    def _take_reports(self, t: int, reports) -> dict:
+        """Store (axis, q, qd) reports of instant t; the instant's reports so far."""
+        entry = self.reports.setdefault(t, {})
+        for axis, q, qd in reports:
+            self.last_report[axis] = (t, float(q), float(qd))
+            entry[axis] = (float(q), float(qd))
+        return entry
 
     def on_bus_report(self, msg: JointState):
         """All boards' reports in one frame (joint_boards/state), in the description's order."""
@@ -139,10 +143,8 @@ class ControllerNode(Node):
         t = topics.stamp_to_ns(msg.header.stamp)
         if t <= self.last_cycle_ns:
             return
-        entry = self.reports.setdefault(t, {})
-        for axis, (q, qd) in enumerate(zip(msg.position, msg.velocity), start=1):
-            self.last_report[axis] = (t, float(q), float(qd))
-            entry[axis] = (float(q), float(qd))
+        self._take_reports(t, [(axis, q, qd) for axis, (q, qd)
+                               in enumerate(zip(msg.position, msg.velocity), start=1)])
         self.try_cycle(t)
 
     def on_reference(self, msg: JointTrajectory):

@@ -28,6 +28,23 @@ def _euler(Ts) -> np.ndarray:
     return np.array([euler_xyz_from_rotation(T[:3, :3]) for T in Ts])
 
 
+def _three_panels(plt, t_des, desired, t_meas, measured, labels, title, path) -> str:
+    """Desired (solid) against measured (dashed), one panel per coordinate."""
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for j, label in enumerate(labels):
+        if len(t_des):
+            ax[j].plot(t_des, desired[:, j], label='desired')
+        ax[j].plot(t_meas, measured[:, j], '--', label='measured')
+        ax[j].set_ylabel(label)
+        ax[j].legend()
+    ax[-1].set_xlabel('time (s)')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def write_plots(model, run, directory: str, move=None, label: str = '') -> list:
     """Write the figures of ``move`` (default: the whole run) into ``directory``; their paths."""
     plt = _pyplot()
@@ -63,34 +80,12 @@ def write_plots(model, run, directory: str, move=None, label: str = '') -> list:
     T_meas = np.array([forward_kinematics(model, qi)[-1] for qi in q])
     tt = t[keys] if keys else np.zeros(0)
     T_des = np.array([ref[int(round(t[k] * 1e9))] for k in keys]) if keys else np.zeros((0, 4, 4))
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for j, c in enumerate('xyz'):
-        if len(tt):
-            ax[j].plot(tt, T_des[:, j, 3], label='desired')
-        ax[j].plot(t, T_meas[:, j, 3], '--', label='measured')
-        ax[j].set_ylabel(f'{c} (m)')
-        ax[j].legend()
-    ax[2].set_xlabel('time (s)')
-    fig.suptitle(f'tool position{title}')
-    fig.tight_layout()
-    paths.append(os.path.join(directory, 'tool_position.png'))
-    fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    e_meas = _euler(T_meas)
+    paths.append(_three_panels(plt, tt, T_des[:, :3, 3], t, T_meas[:, :3, 3], ('x (m)', 'y (m)', 'z (m)'),
+                               f'tool position{title}', os.path.join(directory, 'tool_position.png')))
     e_des = _euler(T_des) if len(tt) else np.zeros((0, 3))
-    for j, c in enumerate(('phi', 'theta', 'psi')):
-        if len(tt):
-            ax[j].plot(tt, e_des[:, j], label='desired')
-        ax[j].plot(t, e_meas[:, j], '--', label='measured')
-        ax[j].set_ylabel(f'{c} (rad)')
-        ax[j].legend()
-    ax[2].set_xlabel('time (s)')
-    fig.suptitle(f'tool orientation, Euler X-Y-Z{title}')
-    fig.tight_layout()
-    paths.append(os.path.join(directory, 'tool_orientation.png'))
-    fig.savefig(paths[-1], dpi=90)
-    plt.close(fig)
+    paths.append(_three_panels(plt, tt, e_des, t, _euler(T_meas), ('phi (rad)', 'theta (rad)', 'psi (rad)'),
+                               f'tool orientation, Euler X-Y-Z{title}',
+                               os.path.join(directory, 'tool_orientation.png')))
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection='3d')
     if len(tt):
