@@ -83,3 +83,12 @@ def test_recover_reports_what_it_saved(files, capsys):
     code = umis_main(['recover', files['cut']])
     out = capsys.readouterr().out
     assert code == 0 and 'saved' in out and 'messages' in out and 'cut.recovered.mcap' in out
+
+
+def test_replay_qos_keeps_latching_and_deepens_volatile_history():
+    from umis_msgs_py.bag import qos
+    from umis_sim.replay import publisher_policy
+    latched = publisher_policy([qos.profile(1, 0, 1, 1)])
+    assert (latched['durability'], latched['depth'], latched['reliability']) == ('transient_local', 10, 'reliable')
+    hot = publisher_policy([qos.profile(1, 0, 2, 2)])
+    assert (hot['durability'], hot['depth'], hot['reliability']) == ('volatile', 1000, 'best_effort')

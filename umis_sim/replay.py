@@ -53,10 +53,19 @@ def plan_replay(recording: Recording, topics=(), start: float = None, end: float
 
 
 def publisher_policy(offered: list) -> dict:
-    """The replay publisher's QoS: the recorded publishers' (the first if several)."""
+    """The replay publisher's QoS: the recorded publishers' (the first if several).
+
+    Reliability and durability as recorded (latched topics stay latched, with the recorded
+    depth or 10: discovery does not carry the depth). Volatile topics get a deep history
+    (1000): a replay faster than real time must be able to resend what a busy reader missed,
+    which a reliable writer keeping only the last 10 cannot.
+    """
     if not offered:
-        return {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'durability': 'volatile'}
+        return {'history': 'keep_last', 'depth': 1000, 'reliability': 'reliable', 'durability': 'volatile'}
     p = offered[0]
-    return {'history': p.get('history', 'keep_last'), 'depth': max(1, int(p.get('depth', 10) or 10)),
+    latched = p.get('durability') == 'transient_local'
+    depth = int(p.get('depth') or 0)
+    return {'history': 'keep_all' if p.get('history') == 'keep_all' else 'keep_last',
+            'depth': (depth or 10) if latched else max(depth, 1000),
             'reliability': 'best_effort' if p.get('reliability') == 'best_effort' else 'reliable',
-            'durability': 'transient_local' if p.get('durability') == 'transient_local' else 'volatile'}
+            'durability': 'transient_local' if latched else 'volatile'}
