@@ -231,7 +231,7 @@ def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_
     try:
         time.sleep(1.0)
         replay = subprocess.run([os.path.join(BIN, 'umis'), 'replay', recorded_run['path'], '--rate', '4',
-                                 '--topics', *picked, '--start', f'{start:.4f}', '--end', f'{end:.4f}', '--wait-subscribers', '--delay', '0.5'],
+                                 '--topics', *picked, '--start', f'{start:.4f}', '--end', f'{end:.4f}', '--wait-subscribers', '--delay', '2.0'],
                                 env=ros_env, capture_output=True, text=True, timeout=120)
         assert replay.returncode == 0, replay.stderr
         time.sleep(0.5)

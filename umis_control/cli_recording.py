@@ -257,7 +257,9 @@ def add_parsers(sub, finite_float):
     p.add_argument('--no-clock', action='store_true', help='do not publish /clock')
     p.add_argument('--delay', type=finite_float, default=1.0, help='wall s for subscribers to match first')
     p.add_argument('--wait-subscribers', action='store_true',
-                   help='first wait (up to 30 s) until every replayed topic has a subscriber')
+                   help='first wait (up to 30 s) until every replayed topic has a subscriber; '
+                        'the --delay after it lets the subscribers match back (a reader that has '
+                        'not yet matched the replay drops what it sends)')
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('analyze', help="the seed's tables 10.1-10.4 of a recording; two: side by side")
