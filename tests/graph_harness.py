@@ -25,6 +25,7 @@ def run_graph(*, until, plant=None, boards=None, controller=(), separate_boards=
     env = env or ros_test_env()
     plant_params = {'required_publishers': ['/umis/effort_command'], 'duration': until + 0.05}
     plant_params.update(plant or {})
+    boards = {'wait_for_controller': True, **(boards or {})}     # the test controller always runs
     procs = []
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, 'recording.json')
@@ -33,11 +34,11 @@ def run_graph(*, until, plant=None, boards=None, controller=(), separate_boards=
             if separate_boards:
                 for axis in range(1, 7):
                     procs.append(subprocess.Popen(
-                        [os.path.join(BIN, 'joint_board')] + _ros_params({'axis': axis, **(boards or {})}),
+                        [os.path.join(BIN, 'joint_board')] + _ros_params({'axis': axis, **boards}),
                         env=env, stdout=logs, stderr=subprocess.STDOUT))
             else:
                 procs.append(subprocess.Popen(
-                    [os.path.join(BIN, 'joint_boards')] + (_ros_params(boards) if boards else []),
+                    [os.path.join(BIN, 'joint_boards')] + _ros_params(boards),
                     env=env, stdout=logs, stderr=subprocess.STDOUT))
             ctl = subprocess.Popen([sys.executable, os.path.join(HERE, 'graph_controller_helper.py'),
                                     '--until', str(until), '--output', out, '--timeout', str(timeout),

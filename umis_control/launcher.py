@@ -104,7 +104,8 @@ class Graph:
         if o.initial_positions is not None:
             plant['initial_positions'] = list(o.initial_positions)
         plant.update(o.extra_plant_params)
-        boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, **o.extra_board_params)
+        boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, wait_for_controller=True,
+                      **o.extra_board_params)
         if o.record:
             from umis_control.model import load_description
             dof = load_description(o.config or None).dof

@@ -52,6 +52,10 @@ class JointBoardNode(Node):
             self, 'command_latency_cycles', 1,
             'lockstep: the drive of cycle k uses the command answering the report of cycle '
             'k - latency (1: as an EtherCAT frame, the controller overlaps the plant; 0: none)')
+        self.wait_for_controller = declare(
+            self, 'wait_for_controller', False,
+            'lockstep: wait for the command of every cycle even before a controller is discovered '
+            '(a graph with a controller: its first cycles must not run unpowered and braked)')
         if self.mode not in ('lockstep', 'realtime'):
             raise StartupError(f"parameter mode: expected 'lockstep' or 'realtime', got {self.mode!r}")
         if self.command_latency not in (0, 1):
@@ -125,7 +129,7 @@ class JointBoardNode(Node):
         self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
         if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
                 and self.last_command_stamp < self.required_stamp - 1e-12
-                and self.count_publishers(topics.EFFORT_COMMAND) > 0):
+                and (self.wait_for_controller or self.count_publishers(topics.EFFORT_COMMAND) > 0)):
             self.pending_since = time.monotonic()
         else:
             self.finish_cycle()
