@@ -92,3 +92,25 @@ def test_replay_qos_keeps_latching_and_deepens_volatile_history():
     assert (latched['durability'], latched['depth'], latched['reliability']) == ('transient_local', 10, 'reliable')
     hot = publisher_policy([qos.profile(1, 0, 2, 2)])
     assert (hot['durability'], hot['depth'], hot['reliability']) == ('volatile', 1000, 'best_effort')
+
+
+def test_progress_bar_reaches_100_percent_once(capsys):
+    from umis_control.cli_recording import ProgressBar
+    bar = ProgressBar('reading x', enabled=True, width=10)
+    for f in (0.0, 0.25, 0.25, 0.5, 1.0):
+        bar(f)
+    err = capsys.readouterr().err
+    assert err.count('100%') == 1 and err.count(' 25%') == 1 and err.endswith('\n')
+    quiet = ProgressBar('reading y', enabled=False)
+    quiet(1.0)
+    assert capsys.readouterr().err == ''
+
+
+def test_columns_report_progress_per_chunk(tmp_path):
+    from umis_msgs_py.bag.reader import Recording
+    path = tmp_path / 'p.mcap'
+    _write(path, n=400, chunk_size=8192)
+    seen = []
+    with Recording(str(path)) as rec:
+        rec.columns(['/js'], progress=seen.append)
+    assert len(seen) > 5 and seen == sorted(seen) and seen[-1] == 1.0
