@@ -34,6 +34,9 @@ from umis_sim.recorder import TopicCounter, TopicSelection, subscription_policy
 __all__ = ['RecorderNode', 'main', 'default_output']
 
 
+EARLY_LIMIT = 20000         # messages held back waiting for the first /clock
+
+
 def default_output() -> str:
     return time.strftime('umis_%Y%m%d_%H%M%S.mcap')
 
@@ -82,7 +85,8 @@ class RecorderNode(Node):
         self.counters = {}             # topic -> TopicCounter
         self.skipped = {}              # topic -> reason
         self.subscriptions_by_topic = {}
-        self.now_ns = 0                # sim time: the last /clock
+        self.now_ns = None             # sim time: the last /clock (None: none yet)
+        self.early = []                # (channel, counter, data) received before the first /clock
         self.started = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.flush_period, self.writer.flush, clock=wall)
@@ -136,8 +140,7 @@ class RecorderNode(Node):
         if not record:
             def on_clock(data):
                 if len(data) >= 12:
-                    self.now_ns = int.from_bytes(data[4:8], 'little', signed=True) * 1_000_000_000 \
-                        + int.from_bytes(data[8:12], 'little')
+                    self._take_clock(data)
             self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_clock, qos, raw=True)
             return
         info = self.writer.add_channel(topic, type_name, definition,
@@ -150,15 +153,36 @@ class RecorderNode(Node):
         # message: so no source timestamps; publish time = log time, as rosbag2 did up to Iron.
         def on_message(data):
             if is_clock and len(data) >= 12:
-                self.now_ns = int.from_bytes(data[4:8], 'little', signed=True) * 1_000_000_000 \
-                    + int.from_bytes(data[8:12], 'little')
+                self._take_clock(data)
             counter.received += 1
+            if sim and self.now_ns is None:        # before the first /clock: kept until it comes
+                self._early(info, counter, data)
+                return
             log_time = self.now_ns if sim else time.time_ns()
             writer.write(info, log_time, log_time, data)
             counter.written += 1
 
         self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self.get_logger().info(f'recording {topic} [{type_name}]')
+
+    def _take_clock(self, data):
+        self.now_ns = int.from_bytes(data[4:8], 'little', signed=True) * 1_000_000_000 \
+            + int.from_bytes(data[8:12], 'little')
+        if self.early:
+            self._write_early(self.now_ns)
+
+    def _early(self, info, counter, data):
+        self.early.append((info, counter, data))
+        if len(self.early) >= EARLY_LIMIT:
+            self.get_logger().warn(f'{EARLY_LIMIT} messages and no /clock yet: writing them at log time 0')
+            self._write_early(0)
+
+    def _write_early(self, log_time: int):
+        """Messages that came before the first /clock: at that clock's time, in arrival order."""
+        for info, counter, data in self.early:
+            self.writer.write(info, log_time, log_time, data)
+            counter.written += 1
+        self.early = []
 
     # --- the end -------------------------------------------------------------------------
     def counts(self) -> dict:
@@ -170,6 +194,10 @@ class RecorderNode(Node):
                 'wall_seconds': round(time.monotonic() - self.started, 3)}
 
     def finish(self):
+        if self.early:
+            print(f'recorder: no /clock ever came; {len(self.early)} messages written at log time 0 '
+                  f'(record with --wall-time for a graph without sim time)', file=sys.stderr)
+            self._write_early(0)
         counts = self.counts()
         files = self.writer.close({'umis_recorder': {
             'received': counts['received'], 'written': counts['written'],
