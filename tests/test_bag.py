@@ -257,3 +257,46 @@ def test_recover_saves_every_complete_chunk_and_never_overwrites(tmp_path):
     with pytest.raises(RecordingError, match='exists already'):
         recover(str(cut))
     assert os.path.getsize(report.output) > 0
+
+
+def test_split_refuses_existing_parts(tmp_path):
+    (tmp_path / 'run_3.mcap').write_bytes(b'old part')
+    with pytest.raises(RecordingError, match='run_3.mcap: a split part exists'):
+        RecordingWriter(str(tmp_path / 'run.mcap'), split_duration=1.0)
+    assert (tmp_path / 'run_3.mcap').read_bytes() == b'old part'
+
+
+def test_damaged_chunks_give_a_recording_error_not_a_crash(tmp_path):
+    import random
+    path = tmp_path / 'good.mcap'
+    _write(path, n=200, chunk_size=8192)
+    data = bytearray(path.read_bytes())
+    with Recording(str(path)) as rec:
+        chunks = sorted(rec.summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    rng = random.Random(5)
+    outcomes = {'error': 0, 'read': 0}
+    for k in range(60):
+        c = chunks[k % len(chunks)]
+        bad = bytearray(data)
+        pos = rng.randrange(c.chunk_start_offset, c.chunk_start_offset + c.chunk_length + c.message_index_length)
+        bad[pos] ^= 0xFF
+        damaged = tmp_path / f'bad{k}.mcap'
+        damaged.write_bytes(bytes(bad))
+        try:
+            with Recording(str(damaged)) as rec:
+                rec.columns(['/js', '/pose'])
+            outcomes['read'] += 1            # a flip in padding or in an unread field
+        except RecordingError as exc:
+            assert str(damaged) in str(exc)
+            outcomes['error'] += 1
+    assert outcomes['error'] > 30
+
+
+def test_replay_window_is_rounded_to_the_nanosecond(tmp_path):
+    from umis_sim.replay import plan_replay
+    path = tmp_path / 'w.mcap'
+    _write(path, n=2000)                                 # 5 s of log time
+    with Recording(str(path)) as rec:
+        plan = plan_replay(rec, ['/js'], 1.0, 2.01, 1.0)
+        assert plan.end_ns - rec.start_ns == 2_010_000_000
+        assert plan.start_ns - rec.start_ns == 1_000_000_000

@@ -114,3 +114,30 @@ def test_columns_report_progress_per_chunk(tmp_path):
     with Recording(str(path)) as rec:
         rec.columns(['/js'], progress=seen.append)
     assert len(seen) > 5 and seen == sorted(seen) and seen[-1] == 1.0
+
+
+def test_analysis_refuses_a_topic_of_another_type(tmp_path, capsys):
+    from umis_msgs_py.bag import qos
+    from umis_msgs_py.bag.schema import message_definition
+    from umis_msgs_py.bag.writer import RecordingWriter
+    from rclpy.serialization import serialize_message
+    from geometry_msgs.msg import PoseStamped
+    from diagnostic_msgs.msg import DiagnosticArray
+    path = tmp_path / 'wrong.mcap'
+    w = RecordingWriter(str(path))
+    kinds = {'/umis/controller/joint_states': (PoseStamped, 'geometry_msgs/msg/PoseStamped'),
+             '/umis/controller/tracking_error': (PoseStamped, 'geometry_msgs/msg/PoseStamped'),
+             '/umis/trajectory/tool_pose': (PoseStamped, 'geometry_msgs/msg/PoseStamped'),
+             '/umis/trajectory/status': (DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray')}
+    for topic, (cls, t) in kinds.items():
+        ch = w.add_channel(topic, t, message_definition(t), qos.dump_profiles([qos.profile(1, 10, 1, 2)]))
+        w.write(ch, 0, 0, serialize_message(cls()))
+    w.close()
+    code, err = _run(capsys, ['analyze', str(path)])
+    assert code == 2 and '/umis/controller/joint_states has type geometry_msgs/msg/PoseStamped' in err
+
+
+def test_record_refuses_an_existing_report(files, capsys):
+    code, err = _run(capsys, ['record', '-o', str(files['dir'] / 'new.mcap'), '--report', files['keep']])
+    assert code == 2 and 'exists already' in err and open(files['keep']).read() == 'precious'
+    assert not os.path.exists(files['dir'] / 'new.mcap')

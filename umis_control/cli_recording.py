@@ -51,8 +51,9 @@ def _print_json(obj):
 def cmd_record(args) -> int:
     from umis_sim import recorder_node
     output = args.output or recorder_node.default_output()
-    if os.path.exists(output):
-        raise RecordingError(f'{output}: exists already; choose another output (nothing was overwritten)')
+    for path in (output, args.report):
+        if path and os.path.exists(path):
+            raise RecordingError(f'{path}: exists already; choose another output (nothing was overwritten)')
     params = {'output': output, 'use_sim_time': not args.wall_time, 'compression': args.compression,
               'split_size_mb': args.split_size, 'split_duration': args.split_duration}
     if args.topics:
@@ -156,10 +157,13 @@ def _print_comparison(a: dict, b: dict, labels):
     ta, tb = ma['tables'], mb['tables']
     la, lb = labels
     w = max(10, len(la), len(lb))
-    print(f'\nComparison, first move of each: {la} | {lb}')
+    print(f'\nComparison, first analysable move of each: {la} | {lb}')
     print(f"  Table 10.1 steady-state joint error (rad)\n    axis  {la:>{w}}  {lb:>{w}}")
     for i in range(len(ta['steady_state_error'])):
         print(f"    {i + 1:4d}  {ta['steady_state_error'][i]:{w}.5f}  {tb['steady_state_error'][i]:{w}.5f}")
+    print(f"  Table 10.2 steady-state tool error\n    coord  {la:>{w}}  {lb:>{w}}")
+    for k in ta['tool_steady_state_error']:
+        print(f"    {k:5s}  {ta['tool_steady_state_error'][k]:{w}.5f}  {tb['tool_steady_state_error'][k]:{w}.5f}")
     print(f"  Table 10.3 maximum joint tracking error (rad)\n    axis  {la:>{w}}  {lb:>{w}}")
     for i in range(len(ta['max_joint_error'])):
         print(f"    {i + 1:4d}  {ta['max_joint_error'][i]:{w}.5f}  {tb['max_joint_error'][i]:{w}.5f}")

@@ -69,7 +69,9 @@ class RecorderNode(Node):
         split_duration = declare(self, 'split_duration', 0.0, 'start a new file every this many seconds of log time (0: never)')
         discovery = declare(self, 'discovery_period', 0.5, 'wall seconds between looks for new topics')
         depth = declare(self, 'queue_depth', 2000, 'history depth of each recording subscription')
-        self.report_path = declare(self, 'report', '', 'JSON file for the counts at exit (empty: none)')
+        self.report_path = declare(self, 'report', '', 'JSON file for the counts at exit (empty: none; must not exist)')
+        if self.report_path and os.path.exists(self.report_path):
+            raise StartupError(f'parameter report: {self.report_path} exists already (nothing was overwritten)')
         self.sim_time = self.get_parameter('use_sim_time').value
         if not 0.0 < self.flush_period <= 1.0:
             raise StartupError(f'parameter flush_period: expected 0 < value <= 1 s, got {self.flush_period}')
@@ -87,6 +89,7 @@ class RecorderNode(Node):
         self.subscriptions_by_topic = {}
         self.now_ns = None             # sim time: the last /clock (None: none yet)
         self.early = []                # (channel, counter, data) received before the first /clock
+        self.failed = None             # why writing stopped early, if it did
         self.started = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.flush_period, self.writer.flush, clock=wall)
@@ -143,8 +146,12 @@ class RecorderNode(Node):
                     self._take_clock(data)
             self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_clock, qos, raw=True)
             return
-        info = self.writer.add_channel(topic, type_name, definition,
-                                       bag_qos.dump_profiles(offered), thash)
+        try:
+            info = self.writer.add_channel(topic, type_name, definition,
+                                           bag_qos.dump_profiles(offered), thash)
+        except RecordingError as exc:
+            self._skip(topic, str(exc))
+            return
         counter = self.counters.setdefault(topic, TopicCounter())
         writer, sim = self.writer, self.sim_time
 
@@ -159,7 +166,11 @@ class RecorderNode(Node):
                 self._early(info, counter, data)
                 return
             log_time = self.now_ns if sim else time.time_ns()
-            writer.write(info, log_time, log_time, data)
+            try:
+                writer.write(info, log_time, log_time, data)
+            except (RecordingError, OSError, ValueError) as exc:
+                self._fail(exc)
+                return
             counter.written += 1
 
         self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
@@ -176,6 +187,13 @@ class RecorderNode(Node):
         if len(self.early) >= EARLY_LIMIT:
             self.get_logger().warn(f'{EARLY_LIMIT} messages and no /clock yet: writing them at log time 0')
             self._write_early(0)
+
+    def _fail(self, exc):
+        """The file cannot take more (a split part, a full disk): stop, keep what is written."""
+        if self.failed is None:
+            self.failed = str(exc)
+            self.get_logger().error(f'recording stopped: {exc}')
+            rclpy.try_shutdown()
 
     def _write_early(self, log_time: int):
         """Messages that came before the first /clock: at that clock's time, in arrival order."""
@@ -194,7 +212,7 @@ class RecorderNode(Node):
                 'wall_seconds': round(time.monotonic() - self.started, 3)}
 
     def finish(self):
-        if self.early:
+        if self.early and not self.writer.closed:
             print(f'recorder: no /clock ever came; {len(self.early)} messages written at log time 0 '
                   f'(record with --wall-time for a graph without sim time)', file=sys.stderr)
             self._write_early(0)
@@ -203,11 +221,13 @@ class RecorderNode(Node):
             'received': counts['received'], 'written': counts['written'],
             'topics': json.dumps(counts['topics'])}})
         counts['files'] = files
+        if self.failed:
+            counts['failed'] = self.failed
         line = (f'recorder: received {counts["received"]}, written {counts["written"]}, '
                 f'on {len(self.counters)} topics into {", ".join(files)}')
         print(line, file=sys.stderr, flush=True)
         if self.report_path:
-            with open(self.report_path, 'w') as f:
+            with open(self.report_path, 'x') as f:
                 json.dump(counts, f, indent=1)
         return counts
 

@@ -42,8 +42,8 @@ def plan_replay(recording: Recording, topics=(), start: float = None, end: float
         chosen = [i for i in chosen if i.topic != CLOCK]
     if not chosen:
         raise RecordingError(f'{recording.path}: nothing to replay')
-    t0 = recording.start_ns + int((start or 0.0) * 1e9)
-    t1 = recording.end_ns if end is None else recording.start_ns + int(end * 1e9)
+    t0 = recording.start_ns + int(round((start or 0.0) * 1e9))
+    t1 = recording.end_ns if end is None else recording.start_ns + int(round(end * 1e9))
     if start is not None and t0 > recording.end_ns:
         raise RecordingError(f'window: start {start} s is after the end of the recording '
                              f'({recording.duration:.3f} s)')

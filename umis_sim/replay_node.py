@@ -48,11 +48,16 @@ class ReplayNode(Node):
         self.wait_subscribers = declare(self, 'wait_for_subscribers', False,
                                         'before the delay, wait until every replayed topic has a subscriber')
         self.wait_timeout = declare(self, 'wait_timeout', 30.0, 'wall seconds to wait for the subscribers')
+        self.clock_rate = declare(self, 'clock_rate', 100.0,
+                                  'Hz of /clock between messages when replaying sparse topics (0: at message times only)')
+        self.recording = None
         try:
             self.recording = Recording(path)
             self.plan = plan_replay(self.recording, topics, start or None,
                                     None if end < 0 else end, self.rate, self.publish_clock)
         except RecordingError as exc:
+            if self.recording is not None:
+                self.recording.close()
             raise StartupError(str(exc)) from None
         self.publishers_by_topic = {}
         for info in self.plan.topics:
@@ -71,6 +76,7 @@ class ReplayNode(Node):
     def run(self) -> dict:
         """Publish the window; returns the counts. Ends early if ROS shuts down."""
         if self.wait_subscribers:
+            lonely = []
             deadline = time.monotonic() + self.wait_timeout
             while rclpy.ok() and time.monotonic() < deadline:
                 waiting = dict(self.publishers_by_topic)
@@ -92,6 +98,17 @@ class ReplayNode(Node):
             if not rclpy.ok():
                 break
             due = wall0 + self.plan.wall_offset(log_time)
+            if self.pub_clock is not None and self.clock_rate > 0 and self.rate > 0 and last_clock is not None:
+                step = int(1e9 / self.clock_rate)       # sim time keeps moving across gaps
+                tick = last_clock + step
+                while tick < log_time and rclpy.ok():
+                    pause = wall0 + self.plan.wall_offset(tick) - time.monotonic()
+                    if pause > 0:
+                        time.sleep(pause)
+                    clock.clock.sec, clock.clock.nanosec = divmod(int(tick), 1_000_000_000)
+                    self.pub_clock.publish(clock)
+                    last_clock = tick
+                    tick += step
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -124,7 +141,8 @@ def main(args=None) -> int:
         pass
     finally:
         if node is not None:
-            node.recording.close()
+            if node.recording is not None:
+                node.recording.close()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

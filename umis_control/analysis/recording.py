@@ -23,6 +23,12 @@ __all__ = ['RunSignals', 'Move', 'load_run', 'analyze_run', 'REQUIRED_TOPICS', '
 
 REQUIRED_TOPICS = (topics.CONTROLLER_JOINT_STATES, topics.CONTROLLER_TRACKING_ERROR,
                    topics.REFERENCE_TOOL_POSE, topics.TRAJECTORY_STATUS)
+EXPECTED_TYPES = {topics.CONTROLLER_JOINT_STATES: 'sensor_msgs/msg/JointState',
+                  topics.CONTROLLER_TRACKING_ERROR: 'sensor_msgs/msg/JointState',
+                  topics.PLANT_JOINT_STATES: 'sensor_msgs/msg/JointState',
+                  topics.REFERENCE_TOOL_POSE: 'geometry_msgs/msg/PoseStamped',
+                  topics.CONTROLLER_TOOL_POSE: 'geometry_msgs/msg/PoseStamped',
+                  topics.TRAJECTORY_STATUS: 'diagnostic_msgs/msg/DiagnosticArray'}
 
 
 @dataclass
@@ -136,6 +142,11 @@ def load_run(path: str, progress=None) -> RunSignals:
     """The signals of a recorded run. RecordingError names the file and what is missing."""
     with Recording(path) as rec:
         rec.require(REQUIRED_TOPICS, 'the analysis of a move')
+        for topic, expected in EXPECTED_TYPES.items():
+            info = rec.topics.get(topic)
+            if info is not None and info.type_name != expected:
+                raise RecordingError(f'{path}: topic {topic} has type {info.type_name}; the analysis '
+                                     f'needs {expected}')
         wanted = [topics.CONTROLLER_JOINT_STATES, topics.CONTROLLER_TRACKING_ERROR,
                   topics.REFERENCE_TOOL_POSE]
         optional = [t for t in (topics.PLANT_JOINT_STATES, topics.CONTROLLER_TOOL_POSE)

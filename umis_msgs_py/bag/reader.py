@@ -77,6 +77,14 @@ class Recording:
         if self.summary is None:
             self._file.close()
             raise RecordingError(f'{self.path}: no summary section; `umis recover {self.path}` rewrites it')
+        try:
+            self._load_summary()
+        except RecordingError:
+            self._file.close()
+            raise
+        self._decoders = {}
+
+    def _load_summary(self):
         self.profile = self.header.profile
         stats = self.summary.statistics
         counts = stats.channel_message_counts if stats else {}
@@ -99,7 +107,6 @@ class Recording:
                 self.metadata[m.name] = dict(m.metadata)
         except (McapError, struct.error, ValueError):
             pass
-        self._decoders = {}
 
     def close(self):
         self._file.close()
@@ -179,6 +186,19 @@ class Recording:
         return out
 
     def _read_chunk(self, c, wanted, parts):
+        try:
+            self._read_chunk_unchecked(c, wanted, parts)
+        except RecordingError:
+            raise
+        except Exception as exc:      # zstd, index, struct, memory errors of a damaged file
+            raise RecordingError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} '
+                                 f'({type(exc).__name__}: {exc})') from None
+
+    def _read_chunk_unchecked(self, c, wanted, parts):
+        import zlib
+        if c.chunk_start_offset + c.chunk_length + c.message_index_length > self.size:
+            raise RecordingError(f'{self.path}: the chunk at byte {c.chunk_start_offset} runs past '
+                                 f'the end of the file')
         f = self._file
         f.seek(c.chunk_start_offset)
         raw = f.read(c.chunk_length + c.message_index_length)
@@ -201,6 +221,9 @@ class Recording:
             records = lz4.frame.decompress(records)
         elif compression:
             raise RecordingError(f'{self.path}: unknown chunk compression {compression!r}')
+        crc = _CHUNK_HEAD.unpack_from(raw, 0)[5]
+        if crc and zlib.crc32(records) != crc:
+            raise RecordingError(f'{self.path}: the chunk at byte {c.chunk_start_offset} fails its CRC')
         data = np.frombuffer(records, dtype=np.uint8)
         for cid in wanted:
             off = c.message_index_offsets.get(cid)
@@ -212,10 +235,16 @@ class Recording:
             start = rel + 1 + 8 + 2 + 4
             entries = np.frombuffer(raw, dtype='<u8', count=entries_len // 8, offset=start).reshape(-1, 2)
             log_times, offsets = entries[:, 0].astype(np.int64), entries[:, 1].astype(np.int64)
+            if len(offsets) and (offsets.min() < 0 or offsets.max() + _MESSAGE_HEAD > len(data)):
+                raise RecordingError(f'{self.path}: a message index of the chunk at byte '
+                                     f'{c.chunk_start_offset} points outside it')
             lengths = np.zeros(len(offsets), dtype=np.int64)
             for k in range(8):
                 lengths |= data[offsets + 1 + k].astype(np.int64) << (8 * k)
             data_len = lengths - (_MESSAGE_HEAD - 9)
+            if len(offsets) and (data_len.min() < 0 or (offsets + _MESSAGE_HEAD + data_len).max() > len(data)):
+                raise RecordingError(f'{self.path}: a message of the chunk at byte '
+                                     f'{c.chunk_start_offset} runs past it')
             for L in np.unique(data_len):
                 sel = data_len == L
                 idx = offsets[sel, None] + _MESSAGE_HEAD + np.arange(L)

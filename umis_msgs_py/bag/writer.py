@@ -4,9 +4,11 @@
   per topic (``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``).
 - zstd chunks (768 KiB like rosbag2), chunk and message indexes and statistics in the
   summary when the file is finished.
-- Crash safety: the header, schemas and channels are flushed at once; :meth:`flush` closes
-  the chunk in progress and writes it out. The recorder calls it at least once a second, so
-  a SIGKILL loses at most that second (``umis recover`` rewrites such a file).
+- Crash safety: the header is flushed at once; :meth:`flush` closes the chunk in progress
+  and writes it out. The recorder calls it at least once a second, so a SIGKILL loses at
+  most that second (``umis recover`` rewrites such a file). Schemas and channels travel in
+  the chunks (the mcap writer's way): a channel reaches the disk with the first flushed chunk
+  after it was added, so a topic that never had a message flushed leaves no trace.
 - Splits: a new file when the current one passes ``split_size`` bytes or ``split_duration``
   seconds of log time; every file carries all schemas and channels known at its start.
 - Never overwrites: an existing output file is an error before anything is written.
@@ -61,6 +63,13 @@ class RecordingWriter:
         first = split_name(path, 0) if self.splitting else path
         if os.path.exists(first):
             raise RecordingError(f'{first}: exists already; choose another output (nothing was overwritten)')
+        if self.splitting:
+            import glob
+            stem, ext = os.path.splitext(path)
+            taken = sorted(glob.glob(f'{glob.escape(stem)}_[0-9]*{ext or ".mcap"}'))
+            if taken:
+                raise RecordingError(f'{taken[0]}: a split part exists already; choose another output '
+                                     f'(nothing was overwritten)')
         parent = os.path.dirname(os.path.abspath(first))
         if not os.path.isdir(parent):
             raise RecordingError(f'{first}: the directory {parent} does not exist')
@@ -71,7 +80,6 @@ class RecordingWriter:
         self._writer = None
         self._index = -1
         self._file_start_ns = None
-        self._checks = 0
         self.closed = False
         self._open_next()
 
@@ -128,20 +136,20 @@ class RecordingWriter:
             elif self.split_duration_ns and log_time - self._file_start_ns >= self.split_duration_ns:
                 self._rotate()
                 self._file_start_ns = log_time
-            elif self.split_size:
-                self._checks += 1
-                if self._checks >= 64:
-                    self._checks = 0
-                    if self._stream.tell() >= self.split_size:
-                        self._rotate()
-                        self._file_start_ns = log_time
+            elif self.split_size and self._stream.tell() >= self.split_size:
+                self._rotate()                       # to within one chunk of the size asked
+                self._file_start_ns = log_time
         self._writer.add_message(info.ids[self._index], log_time, data, publish_time,
                                  sequence & 0xFFFFFFFF)
         info.written += 1
 
     def _rotate(self):
         self._finish_current()
-        self._open_next()
+        try:
+            self._open_next()
+        except (RecordingError, OSError) as exc:
+            self.closed = True                  # the finished parts stay valid
+            raise RecordingError(f'cannot open the next split part: {exc}') from None
 
     def flush(self):
         """Close the chunk in progress and push everything to the OS (crash safety)."""
