@@ -178,7 +178,8 @@ def test_plots_export_and_comparison(recorded_run, tmp_path, capsys):
     capsys.readouterr()
     assert umis_main(['analyze', recorded_run['path'], recorded_run['path'], '--labels', 'CT', 'again']) == 0
     out = capsys.readouterr().out
-    assert 'Comparison, first move of each: CT | again' in out
+    assert 'Comparison, first analysable move of each: CT | again' in out
+    assert 'Table 10.2 steady-state tool error' in out
 
 
 def test_sigkill_loses_at_most_the_last_second_and_recover_saves_the_rest(ros_env, tmp_path, capsys):
