@@ -122,7 +122,6 @@ def analysis_of(path: str, config=None, progress=False) -> dict:
 
 
 def _print_tables(result: dict, label: str = ''):
-    from .analysis import SEED
     print(f"{label or result['file']}: {len(result['moves'])} move(s), {result['duration']:.2f} s recorded")
     for m in result['moves']:
         print(f"\nmove {m['goal_id']}: {m['state']}{' (' + m['reason'] + ')' if m['reason'] else ''}, "
@@ -146,7 +145,6 @@ def _print_tables(result: dict, label: str = ''):
         if 'true_deviation' in m:
             d = m['true_deviation']
             print(f"  True tool deviation (plant): max X {d['x']:.3e} m, 3-D {d['norm']:.3e} m")
-    del SEED
 
 
 def _print_comparison(a: dict, b: dict, labels):
@@ -158,18 +156,16 @@ def _print_comparison(a: dict, b: dict, labels):
     la, lb = labels
     w = max(10, len(la), len(lb))
     print(f'\nComparison, first analysable move of each: {la} | {lb}')
-    print(f"  Table 10.1 steady-state joint error (rad)\n    axis  {la:>{w}}  {lb:>{w}}")
-    for i in range(len(ta['steady_state_error'])):
-        print(f"    {i + 1:4d}  {ta['steady_state_error'][i]:{w}.5f}  {tb['steady_state_error'][i]:{w}.5f}")
-    print(f"  Table 10.2 steady-state tool error\n    coord  {la:>{w}}  {lb:>{w}}")
-    for k in ta['tool_steady_state_error']:
-        print(f"    {k:5s}  {ta['tool_steady_state_error'][k]:{w}.5f}  {tb['tool_steady_state_error'][k]:{w}.5f}")
-    print(f"  Table 10.3 maximum joint tracking error (rad)\n    axis  {la:>{w}}  {lb:>{w}}")
-    for i in range(len(ta['max_joint_error'])):
-        print(f"    {i + 1:4d}  {ta['max_joint_error'][i]:{w}.5f}  {tb['max_joint_error'][i]:{w}.5f}")
-    print(f"  Table 10.4 maximum tool tracking error\n    coord  {la:>{w}}  {lb:>{w}}")
-    for k in ta['max_tool_error']:
-        print(f"    {k:5s}  {ta['max_tool_error'][k]:{w}.5f}  {tb['max_tool_error'][k]:{w}.5f}")
+    for title, key in (('Table 10.1 steady-state joint error (rad)', 'steady_state_error'),
+                       ('Table 10.2 steady-state tool error', 'tool_steady_state_error'),
+                       ('Table 10.3 maximum joint tracking error (rad)', 'max_joint_error'),
+                       ('Table 10.4 maximum tool tracking error', 'max_tool_error')):
+        va, vb = ta[key], tb[key]
+        rows = list(va) if isinstance(va, dict) else range(len(va))
+        print(f"  {title}\n    {'coord' if isinstance(va, dict) else 'axis':5s}  {la:>{w}}  {lb:>{w}}")
+        for r in rows:
+            name = r if isinstance(va, dict) else r + 1
+            print(f"    {name!s:>5}  {va[r]:{w}.5f}  {vb[r]:{w}.5f}")
 
 
 def cmd_analyze(args) -> int:
