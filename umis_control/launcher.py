@@ -267,6 +267,7 @@ class Monitor:
         self.pub_cartesian = n.create_publisher(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, 10)
         self.last_measured_time = -1.0
         self.last_true = None
+        self._matched = set()           # goal publishers known to reach the trajectory node
 
     def _rec(self, kind, msg, fields):
         t = self.topics.stamp_to_ns(msg.header.stamp)
@@ -334,9 +335,23 @@ class Monitor:
                              f'logs in {graph.log_dir})') from None
 
     # --- goals ---------------------------------------------------------------------------
+    def _publish_goal(self, publisher, msg, timeout: float = 10.0):
+        """Publish a goal once the trajectory node listens: a goal sent before its
+        subscription has matched this publisher would be lost (volatile topic)."""
+        if publisher not in self._matched:
+            end = time.monotonic() + timeout
+            while publisher.get_subscription_count() < 1 and time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=0.02)
+            self.spin(0.3)            # let the subscriber match back (it drops what comes before)
+            if publisher.get_subscription_count() < 1:
+                raise GraphError(f'nobody subscribes to {publisher.topic_name} within {timeout:g} s '
+                                 f'(is the trajectory node up?)')
+            self._matched.add(publisher)
+        publisher.publish(msg)
+
     def send_named(self, name: str):
         from std_msgs.msg import String
-        self.pub_named.publish(String(data=name))
+        self._publish_goal(self.pub_named, String(data=name))
 
     def send_joint(self, joint_names, points, times):
         from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -345,14 +360,14 @@ class Monitor:
             p = JointTrajectoryPoint(positions=[float(x) for x in q])
             self.topics.set_duration(p.time_from_start, t)
             msg.points.append(p)
-        self.pub_joint.publish(msg)
+        self._publish_goal(self.pub_joint, msg)
 
     def send_pose(self, T, frame_id: str = 'base_link'):
         from geometry_msgs.msg import PoseStamped
         msg = PoseStamped()
         msg.header.frame_id = frame_id
         self.topics.set_pose(msg.pose, np.asarray(T))
-        self.pub_pose.publish(msg)
+        self._publish_goal(self.pub_pose, msg)
 
     def run_goal(self, send, label: str, graph: Optional[Graph] = None, settle: float = 0.5,
                  timeout: float = 120.0, during=None) -> MoveRecord:
@@ -374,8 +389,16 @@ class Monitor:
             return False
         try:
             self.spin_until(ended, timeout, graph, f'the end of goal {label}')
-        except GraphError:
-            final.update(state='timeout', reason=f'no result within {timeout:g} s')
+        except GraphError as exc:        # no result in time, or a node died: the message says which
+            final.update(state='timeout', reason=str(exc))
+        if final.get('state') in ('succeeded', 'aborted'):
+            # the controller's own end of the move (finished / stopped) belongs to the record
+            try:
+                self.spin_until(lambda: any(e[1] == 'finished' or e[1].startswith('stopped')
+                                            for e in self.controller_events[first_event:]),
+                                5.0, graph, "the controller's end-of-move event")
+            except GraphError:
+                pass
         end_sim = self.last_measured_time
         self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
                             'the settling time')
