@@ -28,6 +28,8 @@ from umis_msgs_py import topics
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.board import BoardConfig, BoardState, JointBoard
 
+FIRST_COMMAND_WAIT = 15.0     # wall s: lockstep, a controller expected, no command yet
+
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
 
@@ -156,7 +158,12 @@ class JointBoardNode(Node):
             self.pub_drive.publish(self.drive_msg)
 
     def check_wait(self):
-        if self.pending_since is not None and time.monotonic() - self.pending_since > self.command_wait:
+        # the first command may take a while (the controller's first cycle loads its kernels):
+        # with a controller expected, the board waits for it longer, so that runs repeat
+        limit = self.command_wait
+        if self.wait_for_controller and self.last_command_stamp < 0:
+            limit = max(limit, FIRST_COMMAND_WAIT)
+        if self.pending_since is not None and time.monotonic() - self.pending_since > limit:
             self.finish_cycle()          # no command came for this cycle: the watchdog decides
 
     # --- controller side ----------------------------------------------------------------

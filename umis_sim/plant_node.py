@@ -28,6 +28,9 @@ from umis_msgs_py.params import StartupError, declare
 from umis_sim.plant import Plant, PlantOptions
 
 
+FIRST_CYCLE_WAIT = 20.0       # wall s: lockstep, the first cycle (the boards' first command wait)
+
+
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', namespace='/umis', **kwargs)
@@ -203,7 +206,8 @@ def run_lockstep(node: PlantNode, executor):
             if not missing:
                 break
             now = time.monotonic()
-            if now - start > node.board_timeout:
+            # the boards wait longer for a controller's first command: so does the first cycle
+            if now - start > (node.board_timeout if k > 0 else max(node.board_timeout, FIRST_CYCLE_WAIT)):
                 node.board_timeouts += 1
                 node.get_logger().error(f'cycle {k}: no answer from joint_board_'
                                         f'{missing} within {node.board_timeout} s')
