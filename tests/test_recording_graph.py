@@ -182,42 +182,6 @@ def test_plots_export_and_comparison(recorded_run, tmp_path, capsys):
     assert 'Table 10.2 steady-state tool error' in out
 
 
-def test_sigkill_loses_at_most_the_last_second_and_recover_saves_the_rest(ros_env, tmp_path, capsys):
-    path = str(tmp_path / 'killed.mcap')
-    graph = Graph(GraphOptions(initial_positions=START, record=path), ros_env)
-    monitor = None
-    with capsys.disabled():            # the executor's faulthandler needs the real stderr
-        graph.start()
-        try:
-            monitor = Monitor('test_monitor_kill', record_signals=False)
-            monitor.wait_for_graph(graph, timeout=90)
-            monitor.send_named('reference')
-            t_goal = monitor.last_measured_time
-            monitor.spin_until(lambda: monitor.last_measured_time >= t_goal + 2.5, 60, graph, 'sim time')
-            kill_sim_time = monitor.last_measured_time
-            graph.procs['recorder'].send_signal(signal.SIGKILL)
-            graph.procs['recorder'].wait(timeout=10)
-            monitor.spin(0.3)
-        finally:
-            if monitor is not None:
-                monitor.close()
-            graph.stop()
-    assert umis_main(['analyze', path]) == 2
-    assert 'umis recover' in capsys.readouterr().err
-    assert umis_main(['recover', path, '--json']) == 0
-    report = json.loads(capsys.readouterr().out)
-    assert report['messages'] > 5000 and not report['complete']
-    with Recording(report['output']) as rec:
-        assert rec.message_count == report['messages']
-        last_clock = max(t for _, t, _, _ in rec.messages([topics.CLOCK]))
-        assert last_clock * 1e-9 >= kill_sim_time - 1.0          # at most the last second lost
-        assert topics.CONTROLLER_JOINT_STATES in rec.topics
-    # the recovered file is a run like any other: the analysis reads it
-    assert umis_main(['analyze', report['output'], '--json']) == 0
-    moves = json.loads(capsys.readouterr().out)['moves']
-    assert moves[0]['state'] == 'running'
-
-
 def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_run, ros_env, tmp_path):
     out = str(tmp_path / 'replayed.mcap')
     picked = [topics.CONTROLLER_JOINT_STATES, topics.TRAJECTORY_STATUS]
@@ -263,3 +227,43 @@ def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_
         # replayed on the recording's sim time (/clock from the log times): same times, same content
         assert replayed == original
         assert got.start_ns >= t0 - PERIOD_NS and got.end_ns <= t1
+
+
+def test_sigkill_loses_at_most_the_last_second_and_recover_saves_the_rest(ros_env, tmp_path, capsys, monkeypatch):
+    # last in the file and on a domain of its own: a SIGKILLed participant may leave Fast DDS
+    # shared-memory ports behind, which must not disturb the discovery of later tests
+    env = dict(ros_env, ROS_DOMAIN_ID=str((int(ros_env['ROS_DOMAIN_ID']) + 70) % 232))
+    monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])        # the monitor, in this process
+    path = str(tmp_path / 'killed.mcap')
+    graph = Graph(GraphOptions(initial_positions=START, record=path), env)
+    monitor = None
+    with capsys.disabled():            # the executor's faulthandler needs the real stderr
+        graph.start()
+        try:
+            monitor = Monitor('test_monitor_kill', record_signals=False)
+            monitor.wait_for_graph(graph, timeout=90)
+            monitor.send_named('reference')
+            t_goal = monitor.last_measured_time
+            monitor.spin_until(lambda: monitor.last_measured_time >= t_goal + 2.5, 60, graph, 'sim time')
+            kill_sim_time = monitor.last_measured_time
+            graph.procs['recorder'].send_signal(signal.SIGKILL)
+            graph.procs['recorder'].wait(timeout=10)
+            monitor.spin(0.3)
+        finally:
+            if monitor is not None:
+                monitor.close()
+            graph.stop()
+    assert umis_main(['analyze', path]) == 2
+    assert 'umis recover' in capsys.readouterr().err
+    assert umis_main(['recover', path, '--json']) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report['messages'] > 5000 and not report['complete']
+    with Recording(report['output']) as rec:
+        assert rec.message_count == report['messages']
+        last_clock = max(t for _, t, _, _ in rec.messages([topics.CLOCK]))
+        assert last_clock * 1e-9 >= kill_sim_time - 1.0          # at most the last second lost
+        assert topics.CONTROLLER_JOINT_STATES in rec.topics
+    # the recovered file is a run like any other: the analysis reads it
+    assert umis_main(['analyze', report['output'], '--json']) == 0
+    moves = json.loads(capsys.readouterr().out)['moves']
+    assert moves[0]['state'] == 'running'
