@@ -26,6 +26,8 @@ def run_graph(*, until, plant=None, boards=None, controller=(), separate_boards=
     plant_params = {'required_publishers': ['/umis/effort_command'], 'duration': until + 0.05}
     plant_params.update(plant or {})
     boards = {'wait_for_controller': True, **(boards or {})}     # the test controller always runs
+    if separate_boards:                  # eight processes: give discovery more time to settle
+        plant_params.setdefault('startup_settle', 2.0)
     procs = []
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, 'recording.json')

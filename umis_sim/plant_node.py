@@ -45,7 +45,7 @@ class PlantNode(Node):
         friction = declare(self, 'friction', True, 'joint friction of the description on')
         self.periods_per_cycle = declare(self, 'periods_per_cycle', 5, 'servo periods (2 kHz) per controller cycle')
         self.board_timeout = declare(self, 'board_timeout', 2.0, 'lockstep: wall seconds to wait for a board')
-        self.startup_settle = declare(self, 'startup_settle', 0.5,
+        self.startup_settle = declare(self, 'startup_settle', 1.0,
                                       'lockstep: wall seconds to let discovery settle once the graph is complete')
         self.duration = declare(self, 'duration', 0.0, 'sim seconds to run; 0: until shut down')
         self.required_publishers = declare(self, 'required_publishers', [''],
