@@ -36,6 +36,10 @@ BOARDS_STATE = '/umis/joint_boards/state'             # sensor_msgs/JointState
 # boards -> plant: per axis [brake, effort per servo period], axis-major (layout.dim[0]: axes)
 BOARDS_DRIVE = '/umis/joint_boards/drive'             # std_msgs/Float64MultiArray
 
+# recorder -> plant (lockstep): the sim time up to which every periodic topic has been
+# received (rosgraph_msgs/Clock); the plant does not run ahead of it by more than a few cycles
+RECORDER_PROGRESS = '/umis/recorder/progress'
+
 BASE_FRAME = 'base_link'
 
 
