@@ -13,6 +13,7 @@ setup(
     python_requires='>=3.10',
     packages=find_packages(include=['umis_control', 'umis_control.*', 'umis_sim', 'umis_sim.*',
                                     'umis_msgs_py', 'umis_msgs_py.*']),
+    package_data={'umis_msgs_py': ['data/*.xml']},     # the Fast DDS liveness profile
     data_files=[
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),

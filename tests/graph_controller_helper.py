@@ -1,7 +1,7 @@
 """Run as a script by the graph tests and benchmarks: a test node playing the controller.
 
 Answers each complete set of board reports with one effort command (stamped with the
-reports' time): fixed efforts, or G(q) of the reported positions; can stop commanding after
+reports' time): fixed efforts, or G(q) of the reported positions; can stop commanding validly after
 some cycles and call the boards' reset services later. Records the plant's joint states,
 the boards' reports and /diagnostics into a JSON file, until the plant reaches a sim time.
 """
@@ -55,13 +55,15 @@ def main():
                     and state['cycles'] > a.stop_after + a.reset_after):
                 state['reset_done'] = True
                 state['resets'] = [c.call_async(Trigger.Request()) for c in clients]
-            if not state['reset_done']:
-                return
+        silent = state['stopped_at'] is not None and not state['reset_done']
         efforts = gravity_torque(model, q) if a.gravity_feedback else np.array(a.efforts)
         cmd.header.stamp = msg.header.stamp
-        cmd.effort = efforts.tolist()
+        # stopped: still answering every cycle (lockstep waits for a live controller), but with
+        # invalid commands, which the boards reject: their watchdog trips in sim time
+        cmd.effort = [float('nan')] * n if silent else efforts.tolist()
         pub.publish(cmd)
-        commands.append(t * 1e-9)
+        if not silent:
+            commands.append(t * 1e-9)
 
     for i in range(1, n + 1):
         node.create_subscription(JointState, topics.board_state_topic(i),

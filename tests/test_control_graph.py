@@ -9,6 +9,8 @@ from umis_control.trajectory import plan_named_move
 from umis_sim.closed_loop import run_closed_loop
 from umis_sim.plant import PlantOptions
 
+pytestmark = pytest.mark.graph       # starts ROS processes
+
 START = load_description().move('reference').start
 
 

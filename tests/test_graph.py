@@ -5,6 +5,8 @@ import pytest
 from graph_harness import run_graph
 from umis_control.model import forward_dynamics, gravity_torque, kinetic_energy, load_model
 
+pytestmark = pytest.mark.graph       # starts ROS processes
+
 MODEL = load_model()
 CONFIGS = [np.array([1.0, 1.2, 0.3, 0.4, 1.2, 0.7]),
            np.array([2.9677, 2.0966, -0.9, -0.2599, 2.6127, 1.7645]),
@@ -68,7 +70,7 @@ def test_watchdog_trips_brakes_reports_and_resets():
     q0 = CONFIGS[0]
     G = gravity_torque(MODEL, q0)
     data = run_graph(until=0.6, plant={'initial_positions': list(q0)},
-                     boards={'watchdog_timeout': 0.01, 'command_wait': 0.2},
+                     boards={'watchdog_timeout': 0.01},
                      controller=['--efforts', *map(str, G), '--stop-after', '40',
                                  '--reset-after', '60'])
     diags = data['diagnostics']

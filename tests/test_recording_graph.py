@@ -18,6 +18,8 @@ from umis_msgs_py import names as topics
 from umis_msgs_py.bag.reader import Recording
 from umis_msgs_py.bag.schema import type_hash
 
+pytestmark = pytest.mark.graph       # starts ROS processes
+
 START = load_description().move('reference').start
 BIN = os.path.dirname(sys.executable)
 PERIOD_NS = 2_500_000

@@ -4,6 +4,9 @@ import subprocess
 import sys
 
 from conftest import ros_test_env
+import pytest
+
+pytestmark = pytest.mark.graph       # starts ROS processes
 
 HELPER = os.path.join(os.path.dirname(__file__), 'ros_pubsub_helper.py')
 

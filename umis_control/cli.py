@@ -50,6 +50,14 @@ def _add_common(p: argparse.ArgumentParser):
     p.add_argument('--json', action='store_true', help='print JSON for scripting')
 
 
+def _add_isolation(p: argparse.ArgumentParser):
+    p.add_argument('--domain', type=int, default=None, metavar='N',
+                   help='ROS domain of the graph (default: UMIS_DOMAIN_ID, else the first free one '
+                        'of 100..199, printed)')
+    p.add_argument('--network', action='store_true', default=None,
+                   help='discovery on the whole subnet (default: localhost only; or UMIS_NETWORK=1)')
+
+
 def _pose_dict(pose) -> dict:
     return dict(pose._asdict())
 
@@ -202,6 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', default='', metavar='FILE',
                    help='MCAP file of the run (default: recordings/up_<date>_<time>.mcap)')
     p.add_argument('--no-record', action='store_true', help='run without the recorder')
+    _add_isolation(p)
     _add_common(p)
     p.set_defaults(func=cmd_up)
 
@@ -214,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='where the four runs\' MCAP files go (default: recordings/demo_<date>_<time>)')
     p.add_argument('--no-record', action='store_true',
                    help='no recorder: the launcher computes the tables from what it received')
+    _add_isolation(p)
     _add_common(p)
     p.set_defaults(func=cmd_demo_graph)
 
@@ -242,7 +252,8 @@ def cmd_up(args) -> int:
                            friction=not args.no_friction, ideal_sensing=args.ideal_sensing,
                            perturbation_percent=args.perturbation,
                            perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
-                           separate_boards=args.separate_boards, log_dir=args.log_dir)
+                           separate_boards=args.separate_boards, log_dir=args.log_dir,
+                           domain=args.domain, network=args.network)
     if not args.no_record:
         import os
         from .run import default_record_dir
@@ -276,7 +287,7 @@ def cmd_demo_graph(args) -> int:
         if taken:
             raise CliError(f'--record-dir {record_dir}: holds {taken[0]}.mcap already (nothing was overwritten)')
     result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress,
-                  record_dir=record_dir)
+                  record_dir=record_dir, domain=args.domain, network=args.network)
     if args.json:
         print(to_json(result))
     else:
@@ -286,6 +297,7 @@ def cmd_demo_graph(args) -> int:
 
 def main(argv=None) -> int:
     from umis_msgs_py.bag import RecordingError
+    from umis_msgs_py.isolation import IsolationError
     from .launcher import GraphError
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -297,7 +309,7 @@ def main(argv=None) -> int:
     except KinematicsError as exc:
         print(f'umis {args.command}: no solution: {exc}', file=sys.stderr)
         return EXIT_NO_SOLUTION
-    except GraphError as exc:
+    except (GraphError, IsolationError) as exc:
         print(f'umis {args.command}: graph error: {exc}', file=sys.stderr)
         return EXIT_GRAPH
     except RecordingError as exc:

@@ -10,8 +10,11 @@ measured tool pose. Board data older than ``max_data_age`` or a board in fault
 (/diagnostics) stops the move and holds; the status topic says why.
 In lockstep the trajectory node is a participant of every cycle: it sends, for every
 instant, a sample or an empty "no move" message (4 cycles ahead), and a cycle waits until
-the stream has covered its instant (up to ``reference_wait`` wall seconds). So a move starts
-at the same cycle whatever the machine's load, and runs are repeatable.
+the stream has covered its instant, for as long as the trajectory node is alive (on the
+graph: umis_msgs_py.liveness; it may plan a goal for seconds of wall time meanwhile). So a
+move starts at the same cycle whatever the machine's load, and runs are repeatable. A board
+whose process has left the graph is *lost*: the cycle runs without it and the move stops
+naming it; a trajectory node that has left stops the move it was streaming.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ from umis_control.control import FRICTION_COMPENSATIONS, ReferenceSample, Superv
 from umis_control.model import DescriptionError, forward_kinematics, gravity_torque, load_description
 from umis_control.model.robot import RobotModel
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare
 from umis_msgs_py.runner import spin_node
 
@@ -48,9 +52,6 @@ class ControllerNode(Node):
         friction_velocity = declare(self, 'friction_velocity', 'desired',
                                     "velocity whose sign F uses: 'desired' or 'measured'")
         self.mode = declare(self, 'mode', 'lockstep', "'lockstep' (wait for due reference samples) or 'realtime'")
-        self.reference_wait = declare(self, 'reference_wait', 5.0,
-                                      'lockstep: wall seconds to wait for the reference stream to cover a cycle '
-                                      '(it pauses while the trajectory node plans a goal)')
         max_age = declare(self, 'max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)')
         if self.law_name not in LAWS:
             raise StartupError(f'parameter law: expected one of {LAWS}, got {self.law_name!r}')
@@ -83,7 +84,8 @@ class ControllerNode(Node):
         self.references = {}                    # stamp ns -> ReferenceSample
         self.active_end_ns = -1                 # end of the streaming move (ns), -1: none
         self.faults = {}                        # axis -> reason, from /diagnostics
-        self.pending = None                     # (stamp ns, wall time) waiting for a reference
+        self.pending = None                     # stamp ns of a cycle waiting for the reference stream
+        self.lost_boards = {}                   # axis -> why (left the graph)
         self.last_cycle_ns = -1
         self.cycles = 0
         self.compute_times = []
@@ -106,7 +108,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.CONTROL_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, topics.DIAGNOSTICS_QOS)
-        self.create_timer(0.02, self.check_pending)
+        self.create_timer(CHECK_PERIOD, self.check_liveness)
         self.get_logger().info(f'{self.law_name} ({self.gains_name} gains, friction '
                                f'compensation {friction}) at {description.control.rate:g} Hz')
 
@@ -120,7 +122,7 @@ class ControllerNode(Node):
         t = topics.stamp_to_ns(msg.header.stamp)
         if t <= self.last_cycle_ns:
             return
-        if len(self._take_reports(t, [(axis, msg.position[0], msg.velocity[0])])) == self.dof:
+        if self._complete(self._take_reports(t, [(axis, msg.position[0], msg.velocity[0])])):
             self.try_cycle(t)
         else:
             self.check_stale()
@@ -132,6 +134,10 @@ class ControllerNode(Node):
             self.last_report[axis] = (t, float(q), float(qd))
             entry[axis] = (float(q), float(qd))
         return entry
+
+    def _complete(self, entry: dict) -> bool:
+        """Every board's report of the instant is in (a lost board is not waited for)."""
+        return all(a in entry or a in self.lost_boards for a in range(1, self.dof + 1))
 
     def on_bus_report(self, msg: JointState):
         """All boards' reports in one frame (joint_boards/state), in the description's order."""
@@ -177,13 +183,13 @@ class ControllerNode(Node):
     def _covered(self, t: int):
         self.stream_covered_ns = max(self.stream_covered_ns, t)
         self.stream_alive = True
-        if self.pending is not None and self.pending[0] <= t:
-            self.try_cycle(self.pending[0])
+        if self.pending is not None and self.pending <= t:
+            self.try_cycle(self.pending)
             self._run_ready()
 
     def _run_ready(self):
         """Complete report sets that arrived while an older cycle waited, in order."""
-        for t in sorted(k for k, e in self.reports.items() if len(e) == self.dof and k > self.last_cycle_ns):
+        for t in sorted(k for k, e in self.reports.items() if self._complete(e) and k > self.last_cycle_ns):
             if self.pending is not None:
                 return
             self.try_cycle(t)
@@ -204,34 +210,71 @@ class ControllerNode(Node):
         return self.active_end_ns >= t
 
     def try_cycle(self, t: int):
-        if self.pending is not None and self.pending[0] < t:
+        if self.pending is not None and self.pending < t:
             return                  # an older cycle waits for the stream: this one runs after it
         waiting = self.mode == 'lockstep' and (
             (self.stream_alive and self.stream_covered_ns < t)       # the stream has not reached t
             or (t not in self.references and self.reference_due(t)
                 and self.supervisor is not None and self.supervisor.mode == 'tracking'))
         if waiting:
-            if self.pending is None or self.pending[0] != t:
-                self.pending = (t, time.monotonic())
+            self.pending = t
             return
         self.pending = None
         self.run_cycle(t)
 
-    def check_pending(self):
-        if self.pending is not None and time.monotonic() - self.pending[1] > self.reference_wait:
-            t = self.pending[0]
-            self.pending = None
-            self.stream_alive = False          # no more waiting until the stream speaks again
-            if self.reference_due(t) and self.supervisor is not None and self.supervisor.mode == 'tracking':
-                self.get_logger().error(f'reference sample for t = {t * 1e-9:.4f} s did not arrive '
-                                        f'within {self.reference_wait} s: stopping the move')
-                self.active_end_ns = -1
-                self.run_cycle(t, 'reference stream interrupted')
-            else:
-                self.get_logger().warn(f'the reference stream has not covered t = {t * 1e-9:.4f} s '
-                                       f'within {self.reference_wait} s; holding without it')
-                self.run_cycle(t)
-            self._run_ready()
+    def check_liveness(self):
+        """Waits last as long as the peer is alive (on the graph): this decides, not a timeout."""
+        self._check_boards()
+        if self.pending is None or self.count_publishers(topics.REFERENCE) > 0:
+            return
+        t = self.pending
+        self.pending = None
+        self.stream_alive = False          # no more waiting until the stream speaks again
+        if self.reference_due(t) and self.supervisor is not None and self.supervisor.mode == 'tracking':
+            self.get_logger().error(f't = {t * 1e-9:.4f} s: the trajectory node left the graph '
+                                    'mid-move (process ended): stopping the move, holding')
+            self.active_end_ns = -1
+            self.run_cycle(t, 'reference stream lost: the trajectory node left the graph')
+        else:
+            self.get_logger().warn(f't = {t * 1e-9:.4f} s: the trajectory node left the graph; '
+                                   'holding without a reference stream')
+            self.run_cycle(t)
+        self._run_ready()
+
+    def _check_all_boards_gone(self):
+        """No report is awaited; if every board has left (the bus process ended), say so."""
+        if self.supervisor is None or len(self.lost_boards) == self.dof:
+            return
+        if self.count_publishers(topics.BOARDS_STATE) > 0 or any(
+                self.count_publishers(topics.board_state_topic(a)) > 0 for a in range(1, self.dof + 1)):
+            return
+        for a in range(1, self.dof + 1):
+            self.lost_boards.setdefault(a, 'left the graph (process ended)')
+        reason = 'every joint board lost: left the graph (joint_board_1..%d)' % self.dof
+        self.get_logger().error(f'{reason}: no data, no command; the boards brake on their own')
+        self.active_end_ns = -1
+        result = self.supervisor.stop(reason)
+        if result:
+            self.report(result, self.last_cycle_ns)
+
+    def _check_boards(self):
+        """A board whose reports are awaited and whose process has left the graph is lost."""
+        waiting = [t for t, e in self.reports.items() if t > self.last_cycle_ns and not self._complete(e)]
+        if not waiting:
+            self._check_all_boards_gone()
+            return
+        entry = self.reports[min(waiting)]
+        missing = [a for a in range(1, self.dof + 1) if a not in entry and a not in self.lost_boards]
+        bus = self.count_publishers(topics.BOARDS_STATE) > 0
+        gone = [a for a in missing if not bus and self.count_publishers(topics.board_state_topic(a)) == 0]
+        if not gone:
+            return
+        for a in gone:
+            self.lost_boards[a] = 'left the graph (process ended)'
+        names = ', '.join(f'joint_board_{a}' for a in gone)
+        self.get_logger().error(f'{names} left the graph (process ended): cycles run without '
+                                f'{"it" if len(gone) == 1 else "them"}; the move stops')
+        self._run_ready()
 
     def check_stale(self):
         """Run the oldest incomplete cycle once a newer one shows its data is too old."""
@@ -256,7 +299,7 @@ class ControllerNode(Node):
             elif axis in self.last_report:
                 stamp, q[axis - 1], qd[axis - 1] = self.last_report[axis]
                 age = (t - stamp) * 1e-9
-                if age > self.max_data_age:
+                if age > self.max_data_age and axis not in self.lost_boards:
                     stale.append(f'joint_board_{axis} data {age:.4f} s old (max {self.max_data_age:g} s)')
             else:
                 return                   # never heard of this board: nothing to control yet
@@ -265,6 +308,7 @@ class ControllerNode(Node):
                             *self.law_options, q_start=q)
             self.supervisor = Supervisor(law, lambda x: gravity_torque(self.model, x))
         problems = [problem] if problem else []
+        problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
         problems += stale
         problems += [f'joint_board_{a} in fault: {r}' for a, r in sorted(self.faults.items())]
         reference = self.references.pop(t, None)

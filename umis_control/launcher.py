@@ -62,6 +62,9 @@ class GraphOptions:
     log_dir: str = ''
     record: str = ''                 # MCAP file of the run ('' : no recorder)
     record_params: dict = field(default_factory=dict)
+    first_goal_at: float = 0.5       # lockstep: sim s the stream waits at for the first goal
+    domain: Optional[int] = None     # ROS domain (None: a free one, or UMIS_DOMAIN_ID)
+    network: Optional[bool] = None   # discovery beyond localhost (None: UMIS_NETWORK)
 
 
 def _ros_args(params: dict) -> list:
@@ -80,7 +83,8 @@ class Graph:
 
     def __init__(self, options: GraphOptions, env: Optional[dict] = None):
         self.options = options
-        self.env = dict(env if env is not None else os.environ)
+        from umis_msgs_py.liveness import with_liveness_profile
+        self.env = with_liveness_profile(env if env is not None else os.environ)
         self.procs = {}
         self.log_dir = options.log_dir or tempfile.mkdtemp(prefix='umis_run_')
         os.makedirs(self.log_dir, exist_ok=True)
@@ -125,7 +129,8 @@ class Graph:
         self._start('controller', 'umis_control.controller_node',
                     dict(common, law=o.law, gains=o.gains, mode=o.mode,
                          friction_compensation=o.friction_compensation))
-        self._start('trajectory', 'umis_control.trajectory_node', dict(common))
+        self._start('trajectory', 'umis_control.trajectory_node',
+                    dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0))
         self._start('plant', 'umis_sim.plant_node', plant)
 
     def expected_nodes(self) -> list:
@@ -223,8 +228,12 @@ class MoveRecord:
 class Monitor:
     """The launcher's node: waits for the graph, sends goals, records the topics."""
 
-    def __init__(self, node_name: str = 'launcher', record_signals: bool = True):
-        """``record_signals`` False: follow only /clock and the statuses (a recorder holds the rest)."""
+    def __init__(self, node_name: str = 'launcher', record_signals: bool = True,
+                 env: Optional[dict] = None):
+        """``record_signals`` False: follow only /clock and the statuses (a recorder holds the rest).
+
+        ``env``: the graph's environment; when this monitor creates the rclpy context, it joins
+        that environment's domain and discovery range."""
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
@@ -235,7 +244,18 @@ class Monitor:
         from umis_msgs_py import topics
         self.topics = topics
         if not rclpy.ok():
-            rclpy.init(args=[])
+            domain = None
+            if env is not None:
+                for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY',
+                            'FASTRTPS_DEFAULT_PROFILES_FILE'):
+                    if key in env:          # read by the middleware at init
+                        os.environ[key] = env[key]
+                    else:
+                        os.environ.pop(key, None)
+                domain = int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None
+            from umis_msgs_py.liveness import use_liveness_profile
+            use_liveness_profile()
+            rclpy.init(args=[], domain_id=domain)
             self._owns_context = True
         else:
             self._owns_context = False
@@ -320,7 +340,10 @@ class Monitor:
         raise GraphError(f'timed out after {timeout:g} s waiting for {what}')
 
     def wait_for_graph(self, graph: Graph, timeout: float = 90.0, hold: float = 0.5):
-        """Every node on the graph, sim time running, the controller holding for ``hold`` s."""
+        """Every node on the graph, sim time running, the controller holding for ``hold`` s
+        (at most until the trajectory node's gate: there sim time waits for the first goal)."""
+        if graph.options.mode == 'lockstep' and graph.options.first_goal_at > 0:
+            hold = min(hold, graph.options.first_goal_at)
         expected = set(graph.expected_nodes())
         def nodes_up():
             names = {n for n, ns in self.node.get_node_names_and_namespaces() if ns == '/umis'}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from dataclasses import replace
 
@@ -21,24 +22,38 @@ from umis_control.analysis import SEED, max_x_deviation, move_tables
 from umis_control.launcher import Graph, GraphError, GraphOptions, Monitor
 from umis_control.model import load_description
 from umis_control.model.robot import RobotModel
+from umis_msgs_py.isolation import isolated_environment
 
 __all__ = ['run_move', 'demo']
 
 
+def announce(message: str):
+    """Progress for the user: stderr, so that --json output stays clean."""
+    print(message, file=sys.stderr, flush=True)
+
+
 def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float = 0.5,
              env=None) -> dict:
-    """Start the graph, run the named move, stop the graph. Returns the run's figures."""
+    """Start the graph, run the named move, stop the graph. Returns the run's figures.
+
+    ``env`` None: the graph gets a ROS domain of its own and localhost-only discovery
+    (:mod:`umis_msgs_py.isolation`; ``options.domain`` / ``options.network`` override);
+    else the processes get ``env`` as it is (the caller isolates, as the tests do)."""
     description = load_description(options.config or None)
     model = RobotModel.from_description(description)
     named = description.move(move)            # KeyError names the known moves
     if options.initial_positions is None and named.start is not None:
         options = replace(options, initial_positions=tuple(named.start))
+    lease = None
+    if env is None:           # a graph of its own: private domain, localhost discovery
+        env, lease = isolated_environment(dict(os.environ), options.domain, options.network)
+        announce(f'[umis] {lease.describe()}')
     wall0 = time.monotonic()
     graph = Graph(options, env)
     monitor = None
     try:
         graph.start()
-        monitor = Monitor(record_signals=not options.record)
+        monitor = Monitor(record_signals=not options.record, env=env)
         monitor.wait_for_graph(graph, hold=hold)
         up = time.monotonic() - wall0
         sim0, wall1 = monitor.last_measured_time, time.monotonic()
@@ -58,11 +73,15 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
         if monitor is not None:
             monitor.close()
         graph.stop()
+        if lease is not None:
+            lease.release()
     out = {'move': move, 'state': rec.state, 'reason': rec.reason, 'law': options.law,
            'gains': options.gains, 'start_time': rec.start_time, 'duration': rec.duration,
            'startup_wall_s': round(up, 2), 'real_time_factor': round(rtf, 3),
            'real_time_factor_with_planning': round(rtf_all, 3),
-           'logs': graph.log_dir, 'record': rec}
+           'logs': graph.log_dir, 'record': rec,
+           'ros_domain': int(env.get('ROS_DOMAIN_ID', '0') or 0),
+           'discovery_range': env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}
     if options.record:
         out.update(_from_recording(model, options.record, rec, graph.recorder_counts()))
     elif rec.state == 'succeeded':
@@ -121,11 +140,11 @@ def default_record_dir(prefix: str) -> str:
 
 
 def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 1,
-         env=None, progress=print, record_dir: str = '') -> dict:
+         env=None, progress=print, record_dir: str = '', domain=None, network=None) -> dict:
     """The four runs, each recorded into ``record_dir`` (``''``: not recorded)."""
     if record_dir:
         os.makedirs(record_dir, exist_ok=True)
-    base = GraphOptions(config=config)
+    base = GraphOptions(config=config, domain=domain, network=network)
     runs = {}
     plan = [
         ('computed_torque', replace(base, law='computed_torque')),

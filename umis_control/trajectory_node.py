@@ -11,6 +11,11 @@ before anything moves (umis_control.trajectory); a rejected goal changes nothing
 status topic and the log say why. An accepted move starts a few cycles later from the
 controller's current setpoint; its samples (q, qd, qdd, and the desired tool pose) are
 published ``lead_cycles`` ahead of sim time, each stamped with the instant it is for.
+
+``first_goal_at`` (lockstep, set by ``umis up``): the stream stops at that sim instant until
+the first goal has come, and that goal starts on the next cycle: a scripted run starts its
+move at the same sim instant whatever the load, so two runs record the same data. A move
+whose controller or plant leaves the graph (process ended) ends "aborted", naming it.
 """
 from __future__ import annotations
 
@@ -30,6 +35,7 @@ from umis_control.model.robot import RobotModel
 from umis_control.trajectory import (GoalRejected, check_trajectory, plan_cartesian_move,
                                      plan_joint_move, plan_named_move)
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare
 from umis_msgs_py.runner import spin_node
 
@@ -45,6 +51,9 @@ class TrajectoryNode(Node):
         self.lead = declare(self, 'lead_cycles', 4, 'controller cycles a sample is published ahead of its time')
         self.check_singularities = declare(self, 'check_singularities', True,
                                            'reject moves that come within the singularity margins')
+        first_goal_at = declare(self, 'first_goal_at', 0.0,
+                                'lockstep: the stream stops at this sim time (s) until the first goal '
+                                'has come, which then starts on the next cycle (0: off)')
         if self.cartesian_method not in ('ik', 'bounded_deviation'):
             raise StartupError(f"parameter cartesian_method: expected 'ik' or 'bounded_deviation', "
                                f"got {self.cartesian_method!r}")
@@ -69,6 +78,9 @@ class TrajectoryNode(Node):
         self.ref.points = [JointTrajectoryPoint(), JointTrajectoryPoint()]
         self.idle_ref = JointTrajectory(joint_names=list(self.joint_names))   # no points: no move
         self.covered_ns = None          # the latest instant the stream has covered
+        self.gate_ns = int(round(first_goal_at * 1e9 / self.period_ns)) * self.period_ns \
+            if first_goal_at > 0 else None   # closed until the first goal comes
+        self.peers_seen = set()         # 'controller', 'plant': seen on the graph once
         self.tool_msg = PoseStamped()
         self.tool_msg.header.frame_id = topics.BASE_FRAME
         self.pub_ref = self.create_publisher(JointTrajectory, topics.REFERENCE, topics.CONTROL_QOS)
@@ -81,7 +93,30 @@ class TrajectoryNode(Node):
         self.create_subscription(PoseStamped, topics.POSE_GOAL, self.on_pose_goal, 10)
         self.create_subscription(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, self.on_cartesian_goal, 10)
         self.create_subscription(String, topics.NAMED_GOAL, self.on_named_goal, 10)
+        self.create_timer(CHECK_PERIOD * 5, self.check_peers)
         self.status('idle', DiagnosticStatus.OK, '')
+
+    # --- liveness of the peers (the middleware's graph, a wall-clock check) -------------
+    def check_peers(self):
+        peers = {'controller': topics.EFFORT_COMMAND, 'plant': topics.CLOCK}
+        for name, topic in peers.items():
+            if self.count_publishers(topic) > 0:
+                self.peers_seen.add(name)
+                continue
+            if name not in self.peers_seen:
+                continue
+            self.peers_seen.discard(name)
+            when = f' at t = {self.now_ns * 1e-9:.4f} s' if self.now_ns is not None else ''
+            reason = (f'the {name} left the graph (process ended){when}'
+                      + ('; the boards brake on their watchdog' if name == 'controller' else
+                         '; sim time stopped' if name == 'plant' else ''))
+            self.get_logger().error(reason)
+            if self.move is not None:
+                goal_id = self.move[2]
+                self.move = None
+                self.status('aborted', DiagnosticStatus.ERROR, reason, goal_id=goal_id)
+            else:
+                self.status('idle', DiagnosticStatus.ERROR, reason)
 
     # --- state of the arm ----------------------------------------------------------------
     def on_controller_status(self, msg: DiagnosticArray):
@@ -119,6 +154,7 @@ class TrajectoryNode(Node):
     def _handle(self, kind: str, plan):
         self.goal_count += 1
         goal_id = f'{kind}-{self.goal_count}'
+        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
         try:
             q0 = self._start_state()
             trajectory = plan(q0)
@@ -127,16 +163,25 @@ class TrajectoryNode(Node):
             reason = str(exc).strip('"\'')
             self.get_logger().error(f'goal {goal_id} rejected: {reason}')
             self.status('rejected', DiagnosticStatus.ERROR, reason, goal_id=goal_id)
+            if gate is not None and self.now_ns is not None:
+                self.mark_idle()
             return
-        # planning took wall time while sim time ran on: the start is set at the next /clock
+        # planning took wall time while sim time ran on: the start is set at the next /clock,
+        # or, the first goal behind a closed gate, on the cycle after the gate
         self.move = (trajectory, None, goal_id)
         self.next_index = 0
         self._accepted_info = (peaks, {k: v for k, v in trajectory.info.items()
                                        if not isinstance(v, np.ndarray)})
+        if gate is not None:
+            self._schedule(gate + self.period_ns)
+            self.stream()
 
-    def _schedule(self):
+    def _schedule(self, start=None):
         trajectory, _, goal_id = self.move
-        start = (self.now_ns // self.period_ns + self.lead + 1) * self.period_ns
+        if start is None:
+            start = (self.now_ns // self.period_ns + self.lead + 1) * self.period_ns
+            if self.covered_ns is not None:
+                start = max(start, self.covered_ns + self.period_ns)
         self.move = (trajectory, start, goal_id)
         peaks, info = self._accepted_info
         self.get_logger().info(f'goal {goal_id} accepted: {trajectory.kind} move of '
@@ -210,10 +255,13 @@ class TrajectoryNode(Node):
         self.stream()
         self.mark_idle()
 
-    def mark_idle(self):
-        """An empty reference ("no move at t") for every instant up to the horizon that no
-        sample covers: the controller's lockstep cycle waits until the stream reaches it."""
-        horizon = self.now_ns + self.lead * self.period_ns
+    def mark_idle(self, up_to=None):
+        """An empty reference ("no move at t") for every instant up to the horizon (or
+        ``up_to``) that no sample covers: the controller's lockstep cycle waits until the
+        stream reaches it. A closed gate (``first_goal_at``) caps the horizon."""
+        horizon = self.now_ns + self.lead * self.period_ns if up_to is None else up_to
+        if self.gate_ns is not None:
+            horizon = min(horizon, self.gate_ns)
         t = self.now_ns if self.covered_ns is None else self.covered_ns + self.period_ns
         while t <= horizon:
             topics.set_stamp(self.idle_ref.header.stamp, t)
@@ -237,6 +285,8 @@ class TrajectoryNode(Node):
             t = start + self.next_index * self.period_ns
             if t > horizon:
                 break
+            if self.next_index == 0:
+                self.mark_idle(t - self.period_ns)    # the stream stays contiguous up to the start
             k = self.next_index
             p = self.ref.points[0]
             p.positions = trajectory.positions[k].tolist()

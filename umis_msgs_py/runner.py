@@ -13,6 +13,8 @@ def spin_node(factory, label: str, on_exit=None, args=None) -> int:
     and returns 2; Ctrl-C and external shutdown end it cleanly (0). ``on_exit(node)`` runs
     before the node is destroyed.
     """
+    from .liveness import use_liveness_profile
+    use_liveness_profile()            # before the participant exists
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental.events_executor import EventsExecutor

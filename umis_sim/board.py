@@ -90,6 +90,7 @@ class JointBoard:
         self._last_effort = 0.0
         self.rejected_commands = 0
         self.last_rejection = ''
+        self.silence_cause = ''       # why commands stopped, when the node knows (watchdog reason)
 
     # --- encoder side -------------------------------------------------------------------
     def quantise(self, position: float) -> float:
@@ -174,7 +175,8 @@ class JointBoard:
                 self.state = BoardState.FAULT
                 self.fault_reason = (
                     f'watchdog: no valid command for {t - self._command_time:.4f} s '
-                    f'(timeout {cfg.watchdog_timeout:g} s)')
+                    f'(timeout {cfg.watchdog_timeout:g} s)'
+                    + (f': {self.silence_cause}' if self.silence_cause else ''))
             if self.state is BoardState.ENABLED:
                 # a lagging board latches the new command m periods into the cycle
                 cmd = self._previous_command if p < cfg.phase_offset else self._command

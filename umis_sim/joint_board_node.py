@@ -6,13 +6,14 @@
 Per controller cycle: take this axis's encoder samples from the plant's frame, report the
 measured position and estimated velocity, latch the controller's torque command, send the
 plant the torques of the next servo periods. In lockstep, when a controller publishes
-commands, the board waits (up to ``command_wait`` wall seconds) for the command answering
-its report, as an EtherCAT slave's output waits for the master's frame.
+commands, the board waits for the command answering
+its report, as an EtherCAT slave's output waits for the master's frame, for as long as the
+controller is alive (on the graph: umis_msgs_py.liveness); a controller that has left the
+graph sends nothing more, and the watchdog brakes the joint in sim time.
 """
 from __future__ import annotations
 
 import sys
-import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -25,10 +26,9 @@ from std_srvs.srv import Trigger
 
 from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import CHECK_PERIOD, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.board import BoardConfig, BoardState, JointBoard
-
-FIRST_COMMAND_WAIT = 15.0     # wall s: lockstep, a controller expected, no command yet
 
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
@@ -48,7 +48,6 @@ class JointBoardNode(Node):
         phase = declare(self, 'phase_offset', 0, 'servo periods this board lags the bus (0: synchronised)')
         ideal = declare(self, 'ideal_sensing', False, 'report the true position and velocity')
         reject = declare(self, 'reject_factor', 2.0, 'a command beyond reject_factor x the reducer peak torque is invalid')
-        self.command_wait = declare(self, 'command_wait', 1.0, 'lockstep: wall seconds to wait for the command of a cycle')
         periods = declare(self, 'periods_per_cycle', 5, 'servo periods per controller cycle')
         self.command_latency = declare(
             self, 'command_latency_cycles', 1,
@@ -83,7 +82,9 @@ class JointBoardNode(Node):
         self.cycle_time = 0.0
         self.cycle_period = periods * 0.0005
         self.required_stamp = 0.0          # sim time of the report the awaited command answers
-        self.pending_since = None        # wall time a lockstep cycle started waiting
+        self.pending = False               # a lockstep cycle waits for its command
+        self.controller_present = False    # a publisher of effort commands is on the graph
+        self.controller_seen = False       # ... has been, once
         self.answered_cycle = -1
         self.last_command_stamp = -1.0
         self.last_state = self.board.state
@@ -100,7 +101,7 @@ class JointBoardNode(Node):
             self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
         self.create_service(Trigger, topics.board_reset_service(axis), self.on_reset)
         self.create_service(Trigger, topics.board_fault_service(axis), self.on_inject_fault)
-        self.create_timer(min(0.05, max(0.01, self.command_wait / 10.0)), self.check_wait)
+        self.create_timer(CHECK_PERIOD, self.check_controller)
         self.publish_diagnostics('started')
 
     # --- plant side ---------------------------------------------------------------------
@@ -131,13 +132,13 @@ class JointBoardNode(Node):
         self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
         if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
                 and self.last_command_stamp < self.required_stamp - 1e-12
-                and (self.wait_for_controller or self.count_publishers(topics.EFFORT_COMMAND) > 0)):
-            self.pending_since = time.monotonic()
+                and (self.controller_present or (self.wait_for_controller and not self.controller_seen))):
+            self.pending = True
         else:
             self.finish_cycle()
 
     def finish_cycle(self):
-        self.pending_since = None
+        self.pending = False
         out = self.board.efforts_for_next_cycle(self.cycle_time)
         self.drive_msg.layout.data_offset = self.cycle
         self.drive_msg.data = [float(out.brake[-1])] + list(out.efforts)
@@ -157,17 +158,33 @@ class JointBoardNode(Node):
         else:
             self.pub_drive.publish(self.drive_msg)
 
-    def check_wait(self):
-        # the first command may take a while (the controller's first cycle loads its kernels):
-        # with a controller expected, the board waits for it longer, so that runs repeat
-        limit = self.command_wait
-        if self.wait_for_controller and self.last_command_stamp < 0:
-            limit = max(limit, FIRST_COMMAND_WAIT)
-        if self.pending_since is not None and time.monotonic() - self.pending_since > limit:
-            self.finish_cycle()          # no command came for this cycle: the watchdog decides
+    def check_controller(self):
+        """Liveness, not a timeout: a waiting cycle waits while the controller is on the graph."""
+        present = self.count_publishers(topics.EFFORT_COMMAND) > 0
+        if present:
+            self.controller_present = self.controller_seen = True
+            self.board.silence_cause = ''
+            return
+        if self.controller_present:
+            self.get_logger().error(f'{self.joint_name}: the controller left the graph '
+                                    '(process ended): no more commands; the watchdog stops the drive')
+            self.board.silence_cause = 'the controller left the graph'
+        self.controller_present = False
+        if self.pending and self.controller_seen:
+            self.finish_cycle()          # nobody will answer: the watchdog decides, in sim time
 
     # --- controller side ----------------------------------------------------------------
     def on_command(self, msg: JointState):
+        """A command answers the waiting cycle even when it is invalid: the controller has
+        spoken; the board rejects the value (the watchdog counts it as no command)."""
+        self.controller_present = self.controller_seen = True
+        stamp = topics.stamp_to_ns(msg.header.stamp) * 1e-9
+        if self._latch(msg):
+            self.last_command_stamp = stamp
+        if self.pending and stamp >= self.required_stamp - 1e-12:
+            self.finish_cycle()
+
+    def _latch(self, msg: JointState) -> bool:
         try:
             index = msg.name.index(self.joint_name)
             effort = msg.effort[index]
@@ -176,15 +193,13 @@ class JointBoardNode(Node):
                       f'{len(msg.effort)} efforts: no effort for this joint')
             self.board.reject(reason)
             self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
-            return
+            return False
         if not self.board.command(effort, self.cycle_time):
             if self.board.last_rejection and self.board.state is not BoardState.FAULT:
                 self.get_logger().warn(f'rejected: {self.board.last_rejection}',
                                        throttle_duration_sec=1.0)
-            return
-        self.last_command_stamp = topics.stamp_to_ns(msg.header.stamp) * 1e-9
-        if self.pending_since is not None and self.last_command_stamp >= self.required_stamp - 1e-12:
-            self.finish_cycle()
+            return False
+        return True
 
     def on_reset(self, request, response):
         response.success = self.board.reset()
@@ -305,10 +320,19 @@ def _spin(nodes):
 
 def main(args=None):
     """One board; its axis from the `axis` parameter."""
+    use_liveness_profile()            # before the participant exists
     rclpy.init(args=args)
     node = None
     try:
-        node = JointBoardNode()
+        # the node is named after its axis (joint_board_<axis>, as the launcher, the services
+        # and the controller's diagnostics expect): read the parameter first
+        probe = Node('joint_board', namespace='/umis', start_parameter_services=False)
+        axis = declare(probe, 'axis', 0, 'axis number, 1..dof')
+        probe.destroy_node()
+        if axis < 1:
+            raise StartupError(f'parameter axis: must be 1..dof, got {axis} '
+                               '(start one board with --ros-args -p axis:=N)')
+        node = JointBoardNode(axis)
         _spin([node])
     except StartupError as exc:
         print(f'joint_board: cannot start: {exc}', file=sys.stderr)
@@ -323,6 +347,7 @@ def main(args=None):
 def main_all(args=None):
     """All boards of the description in one process, one executor (each its own node)."""
     from rclpy.parameter import Parameter
+    use_liveness_profile()            # before the participant exists
     rclpy.init(args=args)
     nodes = []
     try:

@@ -1,9 +1,10 @@
 """The plant node: the arm in pybullet, owner of sim time (ROS shell of umis_sim.plant).
 
 Lockstep (default): publish the encoder samples of cycle k, wait until every board has sent
-its drive for cycle k, integrate the cycle's servo periods, repeat. A board that does not
-answer within ``board_timeout`` (wall clock) is reported on /diagnostics and its joint is
-braked (or left unpowered) for that cycle: a fault, not a hang.
+its drive for cycle k, integrate the cycle's servo periods, repeat (umis_sim.lockstep). The
+wait lasts as long as the board is alive; a board whose process has left the graph is
+reported on /diagnostics, its joint is braked (or left unpowered), and time goes on for the
+others; when every board is gone, sim time stops (reported) until one comes back.
 Real time: the plant is paced by the wall clock and applies the latest drives; late cycles
 are counted and reported.
 """
@@ -24,11 +25,13 @@ from std_msgs.msg import Float64MultiArray
 
 from umis_control.model import load_description, DescriptionError
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
+from umis_msgs_py.liveness import CHECK_PERIOD
+from umis_sim.lockstep import DriveCollector, recorder_due
 from umis_sim.plant import Plant, PlantOptions
 
 
-FIRST_CYCLE_WAIT = 20.0       # wall s: lockstep, the first cycle (the boards' first command wait)
 
 
 class PlantNode(Node):
@@ -44,7 +47,9 @@ class PlantNode(Node):
         gravity = declare(self, 'gravity', True, 'gravity on')
         friction = declare(self, 'friction', True, 'joint friction of the description on')
         self.periods_per_cycle = declare(self, 'periods_per_cycle', 5, 'servo periods (2 kHz) per controller cycle')
-        self.board_timeout = declare(self, 'board_timeout', 2.0, 'lockstep: wall seconds to wait for a board')
+        self.recorder_lag = declare(self, 'recorder_lag_cycles', 0,
+                                    'lockstep: cycle k waits until the recorder has received every '
+                                    'periodic topic up to cycle k - lag (0: does not wait for it)')
         self.startup_settle = declare(self, 'startup_settle', 1.0,
                                       'lockstep: wall seconds to let discovery settle once the graph is complete')
         self.duration = declare(self, 'duration', 0.0, 'sim seconds to run; 0: until shut down')
@@ -71,8 +76,10 @@ class PlantNode(Node):
         self.joint_names = description.joint_names
         self.cycle = 0
         self.late_cycles = 0
-        self.board_timeouts = 0
-        self.drives = {}            # axis -> (cycle, brake, efforts)
+        self.worst_lateness = 0.0
+        self.collector = DriveCollector(self.dof, self.periods_per_cycle)
+        self.recorder_progress_ns = -1
+        self.recorder_gone = False
         self.frame = JointState()
         self.frame.name = []
         self.joint_states = JointState()
@@ -86,6 +93,9 @@ class PlantNode(Node):
             self.create_subscription(Float64MultiArray, topics.board_drive_topic(axis),
                                      lambda msg, a=axis: self._on_drive(a, msg), topics.CONTROL_QOS)
         self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, self._on_bus_drive, topics.CONTROL_QOS)
+        if self.recorder_lag > 0:
+            self.create_subscription(Clock, topics.RECORDER_PROGRESS, self._on_recorder_progress,
+                                     topics.CONTROL_QOS)
         state = self.plant.read()
         self.samples = (np.tile(state.positions, (self.periods_per_cycle, 1)),
                         np.tile(state.velocities, (self.periods_per_cycle, 1)),
@@ -102,7 +112,7 @@ class PlantNode(Node):
             self.get_logger().warn(f'joint_board_{axis}/drive: expected {n + 1} finite values, '
                                    f'got {len(data)}; ignored', throttle_duration_sec=1.0)
             return
-        self.drives[axis] = (int(msg.layout.data_offset), bool(data[0]), np.asarray(data[1:]))
+        self.collector.take(axis, msg.layout.data_offset, bool(data[0]), data[1:])
 
     def _on_bus_drive(self, msg: Float64MultiArray):
         n = self.periods_per_cycle + 1
@@ -116,7 +126,37 @@ class PlantNode(Node):
         rows = data.reshape(self.dof, n)
         for axis in range(1, self.dof + 1):
             row = rows[axis - 1]
-            self.drives[axis] = (cycle, bool(row[0]), row[1:])
+            self.collector.take(axis, cycle, bool(row[0]), row[1:])
+
+    def _on_recorder_progress(self, msg: Clock):
+        self.recorder_progress_ns = max(self.recorder_progress_ns, topics.stamp_to_ns(msg.clock))
+
+    # --- liveness (the middleware's graph; never a timeout on data) ---------------------
+    def board_alive(self, axis: int) -> bool:
+        return (self.count_publishers(topics.board_drive_topic(axis)) > 0
+                or self.count_publishers(topics.BOARDS_DRIVE) > 0)
+
+    def recorder_alive(self) -> bool:
+        return self.count_publishers(topics.RECORDER_PROGRESS) > 0
+
+    def lose_boards(self, axes, k: int):
+        t = k * self.cycle_period_ns * 1e-9
+        for a in axes:
+            self.collector.lose(a, k, 'left the graph')
+        names = ', '.join(f'joint_board_{a}' for a in axes)
+        self.get_logger().error(f'cycle {k} (t = {t:.4f} s): {names} left the graph (process ended): '
+                                'braked or unpowered from this cycle on')
+        self.diagnostics(DiagnosticStatus.ERROR, f'{names} lost: left the graph', cycle=k,
+                         lost=','.join(map(str, sorted(self.collector.lost))))
+
+    def regain_boards(self):
+        back = [a for a in list(self.collector.lost) if self.board_alive(a)]
+        for a in back:
+            self.collector.regain(a)
+        if back:
+            names = ', '.join(f'joint_board_{a}' for a in back)
+            self.get_logger().warn(f'cycle {self.cycle}: {names} back on the graph')
+            self.diagnostics(DiagnosticStatus.WARN, f'{names} back', cycle=self.cycle)
 
     def publish_cycle(self, resend: bool = False):
         """/clock, the encoder frame and the true joint states at t_k (``resend``: the frame only,
@@ -140,15 +180,9 @@ class PlantNode(Node):
         self.joint_states.effort = eff[-1].tolist()
         self.pub_states.publish(self.joint_states)
 
-    def integrate_cycle(self, missing=()):
+    def integrate_cycle(self):
         n = self.periods_per_cycle
-        efforts = np.zeros((n, self.dof))
-        brakes = np.ones((n, self.dof), dtype=bool)
-        for axis in range(1, self.dof + 1):
-            if axis in self.drives and axis not in missing:
-                _, brake, e = self.drives[axis]
-                efforts[:, axis - 1] = e
-                brakes[:, axis - 1] = brake
+        efforts, brakes = self.collector.inputs(self.cycle)
         pos, vel, eff = (np.empty((n, self.dof)) for _ in range(3))
         for p in range(n):
             s = self.plant.step(efforts[p], brakes[p])
@@ -189,6 +223,46 @@ def _spin_for(executor, seconds: float):
     executor.spin_once(timeout_sec=max(seconds, 0.0))
 
 
+def _wait_for_recorder(node: PlantNode, executor) -> bool:
+    """Lockstep with a recorder: cycle k starts once it holds everything up to k - lag."""
+    if node.recorder_lag <= 0 or node.recorder_gone:
+        return True
+    t = node.cycle * node.cycle_period_ns
+    last_check = time.monotonic()
+    while rclpy.ok():
+        if recorder_due(t, node.recorder_progress_ns, node.recorder_lag, node.cycle_period_ns):
+            return True
+        now = time.monotonic()
+        if now - last_check > CHECK_PERIOD:
+            last_check = now
+            if not node.recorder_alive():
+                node.recorder_gone = True
+                node.get_logger().error(f't = {t * 1e-9:.4f} s: the recorder left the graph; '
+                                        'sim time goes on without it (its file: umis recover)')
+                node.diagnostics(DiagnosticStatus.ERROR, 'recorder lost: left the graph',
+                                 sim_time=t * 1e-9)
+                return True
+        _spin_for(executor, 0.001)
+    return False
+
+
+def _wait_for_a_board(node: PlantNode, executor) -> bool:
+    """Every board has left the graph: sim time stops (reported) until one comes back."""
+    node.get_logger().error(f'cycle {node.cycle}: every joint board has left the graph: '
+                            'sim time stops here until a board comes back')
+    last_report = time.monotonic()
+    while rclpy.ok():
+        node.regain_boards()
+        if not node.collector.all_lost:
+            return True
+        if time.monotonic() - last_report > 1.0:
+            last_report = time.monotonic()
+            node.diagnostics(DiagnosticStatus.ERROR, 'stopped: every joint board lost',
+                             cycle=node.cycle, sim_time=node.plant.time)
+        _spin_for(executor, CHECK_PERIOD)
+    return False
+
+
 def run_lockstep(node: PlantNode, executor):
     while rclpy.ok() and not node.graph_ready():
         _spin_for(executor, 0.05)
@@ -197,30 +271,33 @@ def run_lockstep(node: PlantNode, executor):
         _spin_for(executor, 0.05)
     node.get_logger().info('all boards present: sim time starts (lockstep)')
     while rclpy.ok() and not node.finished():
+        if node.collector.lost:
+            node.regain_boards()
+            if node.collector.all_lost and not _wait_for_a_board(node, executor):
+                return
+        if not _wait_for_recorder(node, executor):
+            return
         node.publish_cycle()
-        start = last_send = time.monotonic()
+        last_send = last_check = time.monotonic()
         k = node.cycle
         while rclpy.ok():
-            missing = [a for a in range(1, node.dof + 1)
-                       if node.drives.get(a, (-1,))[0] != k]
+            missing = node.collector.missing(k)
             if not missing:
                 break
             now = time.monotonic()
-            # the boards wait longer for a controller's first command: so does the first cycle
-            if now - start > (node.board_timeout if k > 0 else max(node.board_timeout, FIRST_CYCLE_WAIT)):
-                node.board_timeouts += 1
-                node.get_logger().error(f'cycle {k}: no answer from joint_board_'
-                                        f'{missing} within {node.board_timeout} s')
-                node.diagnostics(DiagnosticStatus.ERROR, 'board timeout', cycle=k,
-                                 boards=','.join(map(str, missing)))
-                break
+            if now - last_check > CHECK_PERIOD:     # a liveness check, not a timeout
+                last_check = now
+                gone = [a for a in missing if not node.board_alive(a)]
+                if gone:
+                    node.lose_boards(gone, k)
+                    continue
             if now - last_send > 0.25:      # a frame lost to discovery: send it again
                 node.publish_cycle(resend=True)
                 last_send = now
             _spin_for(executor, 0.001)
         else:
             return
-        node.integrate_cycle(missing)
+        node.integrate_cycle()
 
 
 def run_realtime(node: PlantNode, executor):
@@ -240,6 +317,7 @@ def run_realtime(node: PlantNode, executor):
 
 
 def main(args=None):
+    use_liveness_profile()            # before the participant exists
     rclpy.init(args=args)
     node = None
     try:
@@ -248,11 +326,12 @@ def main(args=None):
         executor.add_node(node)
         (run_lockstep if node.mode == 'lockstep' else run_realtime)(node, executor)
         node.publish_cycle()
-        node.diagnostics(DiagnosticStatus.OK if not node.board_timeouts else DiagnosticStatus.WARN,
+        lost = ','.join(map(str, sorted(node.collector.lost)))
+        node.diagnostics(DiagnosticStatus.OK if not lost else DiagnosticStatus.WARN,
                          'finished', sim_time=node.plant.time, cycles=node.cycle,
-                         late_cycles=node.late_cycles, board_timeouts=node.board_timeouts)
+                         late_cycles=node.late_cycles, lost_boards=lost)
         node.get_logger().info(f'stopped at sim time {node.plant.time:.4f} s: {node.cycle} cycles, '
-                               f'{node.late_cycles} late, {node.board_timeouts} board timeouts')
+                               f'{node.late_cycles} late, lost boards: {lost or "none"}')
         _spin_for(executor, 0.1)
     except StartupError as exc:
         print(f'plant: cannot start: {exc}', file=sys.stderr)

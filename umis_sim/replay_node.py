@@ -18,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 from umis_msgs_py import topics as T
 from umis_msgs_py.bag import RecordingError
 from umis_msgs_py.bag.reader import Recording
+from umis_msgs_py.liveness import use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.recorder_node import message_class
 from umis_sim.replay import plan_replay, publisher_policy
@@ -129,6 +130,7 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
+    use_liveness_profile()            # before the participant exists
     rclpy.init(args=args)
     node = None
     try:

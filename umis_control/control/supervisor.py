@@ -53,6 +53,16 @@ class Supervisor:
         self.stop_reason = ''
         self._gravity = gravity_torque          # q -> G(q): preload of an independent PID
 
+    def stop(self, reason: str) -> Optional[CycleResult]:
+        """Stop without a cycle (no data will come: every board is gone). The result carries
+        the event and the hold; None if already stopped."""
+        if self.mode == 'stopped' or self.hold_position is None:
+            return None
+        self.mode, self.stop_reason = 'stopped', reason
+        zero = np.zeros_like(self.hold_position)
+        return CycleResult(zero, self.mode, self.hold_position, zero, zero, zero,
+                           f'stopped: {reason}', self.move_id)
+
     def cycle(self, t: float, q, qd, reference: Optional[ReferenceSample] = None,
               problem: str = '') -> CycleResult:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
