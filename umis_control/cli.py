@@ -227,6 +227,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=cmd_demo_graph)
 
+    p = sub.add_parser('faults', help='the fault catalogue: each fault on a fresh graph, its '
+                                      'detection time, arm motion, final state and message')
+    p.add_argument('names', nargs='*', metavar='FAULT', help='faults to run (default: all)')
+    p.add_argument('--list', action='store_true', help='list the catalogue and exit')
+    p.add_argument('--work-dir', default='', help="where the runs' logs and recordings go (default: a temp dir)")
+    _add_common(p)
+    p.set_defaults(func=cmd_faults)
+
     from .cli_recording import add_parsers
     add_parsers(sub, _finite_float)
     return parser
@@ -269,6 +277,26 @@ def cmd_up(args) -> int:
     else:
         print_up(result)
     return 0 if result['state'] == 'succeeded' else 1
+
+
+def cmd_faults(args) -> int:
+    from .faults import CATALOGUE, print_catalogue, run_catalogue
+    from .run import to_json
+    _check_config(args)
+    if args.list:
+        for c in CATALOGUE:
+            print(f'{c.name:22s} {c.what}\n{"":22s}   promised: {c.expected}')
+        return 0
+    try:
+        results = run_catalogue(args.names, args.work_dir,
+                                progress=lambda m: print(m, file=sys.stderr, flush=True))
+    except KeyError as exc:
+        raise CliError(str(exc).strip('"')) from None
+    if args.json:
+        print(to_json(results))
+    else:
+        print_catalogue(results)
+    return 0 if all(r['ok'] for r in results) else 1
 
 
 def cmd_demo_graph(args) -> int:

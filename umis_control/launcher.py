@@ -22,6 +22,7 @@ import numpy as np
 __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
 
 NODE_NAMES = ('plant', 'controller', 'trajectory')
+RECORDER_LAG_CYCLES = 3     # lockstep: cycle k starts once the recorder holds cycle k - 3
 
 
 def recorded_topics(dof: int, bus: bool = True) -> list:
@@ -117,6 +118,8 @@ class Graph:
             self._start('recorder', 'umis_sim.recorder_node',
                         dict(output=o.record, use_sim_time=True, report=self.record_report,
                              **o.record_params))
+            if o.mode == 'lockstep':        # the graph never runs ahead of what it has received
+                plant['recorder_lag_cycles'] = RECORDER_LAG_CYCLES
             plant.update(required_subscriber_node='recorder',
                          required_subscriber_topics=recorded_topics(
                 dof, not o.separate_boards and o.extra_board_params.get('bus', True)))
