@@ -29,6 +29,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
+from umis_control.control.plausibility import EncoderCheck
 from umis_control.control import FRICTION_COMPENSATIONS, ReferenceSample, Supervisor, build_law
 from umis_control.model import DescriptionError, forward_kinematics, gravity_torque, load_description
 from umis_control.model.robot import RobotModel
@@ -76,6 +77,9 @@ class ControllerNode(Node):
                       if description.poses else 0.5 * (self.model.lower_limits + self.model.upper_limits))
         except (ValueError, KeyError) as exc:
             raise StartupError(str(exc)) from None
+        self.encoder_check = EncoderCheck(
+            self.model.velocity_limits, self.period,
+            [2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints])
         self.supervisor = None                  # built on the first complete set of reports
         self.stream_covered_ns = -1             # the reference stream's latest instant
         self.stream_alive = False               # lockstep waits for the stream once it has spoken
@@ -303,6 +307,12 @@ class ControllerNode(Node):
                     stale.append(f'joint_board_{axis} data {age:.4f} s old (max {self.max_data_age:g} s)')
             else:
                 return                   # never heard of this board: nothing to control yet
+        q, qd, implausible = self.encoder_check.filter(q, qd)
+        if implausible:
+            self.get_logger().warn(
+                f't = {t * 1e-9:.4f} s: implausible sample from '
+                f'{", ".join(f"joint_board_{a}" for a in implausible)} (encoder glitch?): not used, '
+                'extrapolated from the last good one', throttle_duration_sec=1.0)
         if self.supervisor is None:
             law = build_law(self.model, self.law_name, self.gains_name, self.period,
                             *self.law_options, q_start=q)
@@ -310,6 +320,8 @@ class ControllerNode(Node):
         problems = [problem] if problem else []
         problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
         problems += stale
+        problems += [f'joint_board_{a} encoder implausible for {self.encoder_check.max_implausible} '
+                     'cycles in a row' for a in self.encoder_check.failing()]
         problems += [f'joint_board_{a} in fault: {r}' for a, r in sorted(self.faults.items())]
         reference = self.references.pop(t, None)
         for old in [k for k in self.references if k < t]:
@@ -363,6 +375,8 @@ class ControllerNode(Node):
                      KeyValue(key='law', value=self.law_name),
                      KeyValue(key='gains', value=self.gains_name),
                      KeyValue(key='reason', value=self.supervisor.stop_reason),
+                     KeyValue(key='implausible_samples', value=json.dumps(
+                         self.encoder_check.rejected.tolist())),
                      KeyValue(key='hold_position', value=json.dumps(
                          [float(x) for x in self.supervisor.hold_position]))]
         arr.status = [st]

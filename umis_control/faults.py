@@ -11,6 +11,7 @@ Processes are ended by the PID this launcher started them with (SIGKILL: a crash
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
 import time
@@ -27,6 +28,9 @@ INJECT_AFTER = 1.0          # sim s after the move's start
 OBSERVE = 1.5               # sim s watched after the injection (when sim time goes on)
 WALL_LIMIT = 40.0           # s: liveness detection takes up to the 3 s lease, plus margin
 HOLD_TOLERANCE = 5e-3       # rad: "holds"
+INJECT_AT = 0.5 + 0.0025 + INJECT_AFTER   # the gated move starts at 0.5025 s (first_goal_at 0.5)
+COUNTS = ('injected_drops', 'injected_duplicates', 'injected_glitches', 'ignored_repeats',
+          'rejected_commands')
 
 
 @dataclass
@@ -38,6 +42,14 @@ class FaultCase:
     check: Callable                             # (outcome) -> list of unmet promises
     options: dict = field(default_factory=dict)  # GraphOptions changes
     cause: str = ''                             # text the first report must contain
+
+
+def _nothing(graph, monitor, ctx):
+    """Faults configured at start (on the bus, from INJECT_AT): nothing to do at run time."""
+
+
+def _link(**params):
+    return {'extra_board_params': dict({'inject_from': INJECT_AT, 'inject_seed': 1}, **params)}
 
 
 def _kill(name):
@@ -150,6 +162,53 @@ def _check_board_fault(axis):
     return check
 
 
+def _total(o, key):
+    return sum(c.get(key, 0) for c in o['board_counts'].values())
+
+
+def _check_light_drops(o):
+    p = []
+    _need(o['move_state'] == 'succeeded', f"move {o['move_state']!r}: {o['message']!r}", p)
+    _need(_total(o, 'injected_drops') > 0, 'no drop was counted in the boards\' diagnostics', p)
+    _need(not o['board_faults'], f"a board faulted: {o['board_faults'][:1]}", p)
+    return p
+
+
+def _check_heavy_drops(o):
+    p = []
+    _need(o['move_state'] == 'aborted', f"move {o['move_state']!r}", p)
+    _need('watchdog' in o['message'] and 'lost on the bus' in o['message'],
+          f"the message does not say the commands were lost on the bus: {o['message']!r}", p)
+    _need(_max_motion(o, (1, 2, 3)) < HOLD_TOLERANCE, 'braked axes moved', p)
+    return p
+
+
+def _check_delay(o):
+    p = []
+    _need(o['move_state'] in ('succeeded', 'aborted'), f"move {o['move_state']!r}", p)
+    _need(not o['board_faults'], f"a board faulted: {o['board_faults'][:1]}", p)
+    return p
+
+
+def _check_duplicates(o):
+    p = []
+    _need(o['move_state'] == 'succeeded', f"move {o['move_state']!r}: {o['message']!r}", p)
+    _need(_total(o, 'injected_duplicates') > 0, 'no duplicate was injected', p)
+    _need(_total(o, 'ignored_repeats') == _total(o, 'injected_duplicates'),
+          'every duplicate must be ignored (one command per instant)', p)
+    return p
+
+
+def _check_glitch(o):
+    p = []
+    _need(o['move_state'] == 'succeeded', f"move {o['move_state']!r}: {o['message']!r}", p)
+    counts = o['implausible_samples']
+    _need(bool(counts) and sum(json.loads(counts)) >= 1, f'the controller rejected no sample ({counts!r})', p)
+    err = o['max_tracking_error_rad']
+    _need(err is not None and err[3] < 0.05, f'joint 4 tracking error {err and err[3]:.3g} rad after the glitch', p)
+    return p
+
+
 CATALOGUE = [
     FaultCase('board_killed', 'joint_board_2 process killed (SIGKILL), one process per board',
               'the move aborts naming joint_board_2 lost; its joint is braked; the others hold; '
@@ -175,6 +234,22 @@ CATALOGUE = [
     FaultCase('board_fault_injected', 'joint_board_3 drive fault (inject_fault service)',
               'the move aborts naming joint_board_3 in fault; the arm holds', _inject_board_fault(3),
               _check_board_fault(3), {}, 'joint_board_3'),
+    FaultCase('bus_drops', '5% of the commands lost on the bus (seeded), from 1 s into the move',
+              'the watchdog (4 cycles) rides through; the move succeeds; the drops are counted in '
+              "the boards' diagnostics", _nothing, _check_light_drops, _link(inject_drop_rate=0.05), ''),
+    FaultCase('bus_drops_heavy', '60% of the commands lost on the bus (seeded)',
+              "a board's watchdog trips naming the lost commands; the move aborts; axes 1-3 braked",
+              _nothing, _check_heavy_drops, _link(inject_drop_rate=0.6), 'watchdog'),
+    FaultCase('bus_delay', 'commands reach the boards 2 cycles late (5 ms more latency)',
+              'no board faults; the move ends succeeded or aborted on its tolerances (never silently)',
+              _nothing, _check_delay, _link(inject_delay_cycles=2), ''),
+    FaultCase('bus_duplicates', '20% of the commands delivered twice',
+              'every repeat is ignored (one command per instant, counted); the move succeeds',
+              _nothing, _check_duplicates, _link(inject_duplicate_rate=0.2), ''),
+    FaultCase('encoder_glitch', "one sample of joint 4's encoder off by 2000 counts (0.096 rad)",
+              'the controller rejects the implausible sample (counted), the move succeeds, joint 4 '
+              'does not jump', _nothing, _check_glitch,
+              _link(inject_glitch_time=INJECT_AT, inject_glitch_counts=2000, inject_axes=[4]), ''),
 ]
 
 
@@ -202,7 +277,7 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
         env, lease = isolated_environment(dict(os.environ))
     graph = Graph(options, env)
     monitor = None
-    ctx = {'dead': set()}
+    ctx = {'dead': set(), 'board_values': {}}
     diags = []            # (sim s, name, level, message)
     wall0 = time.monotonic()
     try:
@@ -213,6 +288,8 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
             for st in msg.status:
                 diags.append((topics.stamp_to_ns(msg.header.stamp) * 1e-9, st.name,
                               topics.level_of(st), st.message))
+                if st.name.startswith('umis/joint_board_'):
+                    ctx['board_values'][st.name] = {kv.key: kv.value for kv in st.values}
         monitor.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag,
                                          topics.DIAGNOSTICS_QOS)
         monitor.wait_for_graph(graph, timeout=90)
@@ -301,6 +378,10 @@ def _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0
         'move_state': move_state, 'message': message, 'controller_says': controller_says,
         'plant_says': plant_says, 'plant_messages': sorted({m for _, m in plant}),
         'board_faults': board_faults,
+        'board_counts': {name: {k: int(v[k]) for k in COUNTS if k in v}
+                         for name, v in sorted(ctx['board_values'].items())},
+        'implausible_samples': monitor.controller_status.get('implausible_samples', ''),
+        'max_tracking_error_rad': _max_tracking_error(monitor, inject_sim),
         'sim_time_after': round((times[-1] * 1e-9 - inject_sim) if times else 0.0, 4),
         'wall_s': round(time.monotonic() - wall0, 1),
     }
@@ -309,6 +390,12 @@ def _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0
     out['problems'] = case.check(out)
     out['ok'] = not out['problems']
     return out
+
+
+def _max_tracking_error(monitor, t0):
+    err = monitor.data['error']
+    rows = [err[t][0] for t in err if t * 1e-9 >= t0 - 1e-9]
+    return np.max(np.abs(np.array(rows)), axis=0).tolist() if rows else None
 
 
 def _recovered_gap(path: str, kill_sim: float):
@@ -338,6 +425,14 @@ def run_catalogue(names=None, workdir: str = '', progress=None) -> list:
     return results
 
 
+def _counts_text(r) -> str:
+    parts = [f'{k.replace("_", " ")} {sum(c.get(k, 0) for c in r["board_counts"].values())}'
+             for k in COUNTS[:4] if any(c.get(k) for c in r['board_counts'].values())]
+    if r.get('implausible_samples') and sum(json.loads(r['implausible_samples'])):
+        parts.append(f"implausible samples rejected {r['implausible_samples']}")
+    return '; '.join(parts) + ' (boards\' diagnostics, controller status)' if parts else ''
+
+
 def print_catalogue(results: list):
     print(f"{'fault':22s} {'detected (sim ms)':>17s} {'max motion (rad)':>16s}  {'final':28s} told")
     for r in results:
@@ -346,6 +441,7 @@ def print_catalogue(results: list):
         state = r['move_state'] if r['move_state'] != 'executing' or not r['stopped_by'] \
             else 'stopped by the controller'
         final = f"{state}, sim +{r['sim_time_after']:.2f} s"
-        print(f"{r['fault']:22s} {det:>17s} {mot:>16s}  {final:28s} {r['message'] or r['plant_says']}")
+        told = r['message'] or r['plant_says'] or _counts_text(r)
+        print(f"{r['fault']:22s} {det:>17s} {mot:>16s}  {final:28s} {told}")
         for p in r['problems']:
             print(f'    NOT AS PROMISED: {p}')

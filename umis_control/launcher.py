@@ -74,7 +74,9 @@ def _ros_args(params: dict) -> list:
         if isinstance(v, bool):
             v = 'true' if v else 'false'
         elif isinstance(v, (list, tuple)):
-            v = '[' + ', '.join(f"'{x}'" if isinstance(x, str) else repr(float(x)) for x in v) + ']'
+            ints = all(isinstance(x, int) and not isinstance(x, bool) for x in v)
+            v = '[' + ', '.join(f"'{x}'" if isinstance(x, str) else str(int(x)) if ints
+                                else repr(float(x)) for x in v) + ']'
         args += ['-p', f'{k}:={v}']
     return args
 
@@ -290,6 +292,7 @@ class Monitor:
         self.pub_cartesian = n.create_publisher(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, 10)
         self.last_measured_time = -1.0
         self.last_true = None
+        self.controller_status = {}     # the controller's last status values
         self._matched = set()           # goal publishers known to reach the trajectory node
 
     def _rec(self, kind, msg, fields):
@@ -321,6 +324,7 @@ class Monitor:
     def _on_controller(self, msg):
         for st in msg.status:
             v = self._values(st)
+            self.controller_status = v
             if v.get('event'):
                 self.controller_events.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
                                                v['event'], v.get('reason', '')))

@@ -29,7 +29,9 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.board import BoardConfig, BoardState, JointBoard
+from umis_sim.injection import FaultyLink, LinkFaults
 
+CONTROLLER_GONE = 'the controller left the graph'
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
 
@@ -57,8 +59,24 @@ class JointBoardNode(Node):
             self, 'wait_for_controller', False,
             'lockstep: wait for the command of every cycle even before a controller is discovered '
             '(a graph with a controller: its first cycles must not run unpowered and braked)')
+        drop = declare(self, 'inject_drop_rate', 0.0, 'fault injection: probability that a command is lost on the bus')
+        dup = declare(self, 'inject_duplicate_rate', 0.0, 'fault injection: probability that a command arrives twice')
+        delay = declare(self, 'inject_delay_cycles', 0, 'fault injection: commands reach the board this many cycles late')
+        seed = declare(self, 'inject_seed', 0, 'fault injection: seed of the drops and duplicates')
+        glitch_t = declare(self, 'inject_glitch_time', -1.0, 'fault injection: sim s of one encoder glitch (< 0: none)')
+        glitch_n = declare(self, 'inject_glitch_counts', 0, 'fault injection: the glitch, in encoder counts')
+        inject_from = declare(self, 'inject_from', 0.0, 'fault injection: sim s from which commands are dropped, '
+                              'repeated or delayed')
+        inject_axes = declare(self, 'inject_axes', [0], 'fault injection: the axes it applies to ([0]: all)')
         if self.mode not in ('lockstep', 'realtime'):
             raise StartupError(f"parameter mode: expected 'lockstep' or 'realtime', got {self.mode!r}")
+        if list(inject_axes) != [0] and axis not in inject_axes:
+            drop = dup = 0.0
+            delay = glitch_n = 0
+        try:
+            self.link = FaultyLink(LinkFaults(drop, dup, delay, seed, glitch_t, glitch_n, inject_from), axis)
+        except ValueError as exc:
+            raise StartupError(f'parameter inject_{exc}') from None
         if self.command_latency not in (0, 1):
             raise StartupError(f'parameter command_latency_cycles: expected 0 or 1, got {self.command_latency}')
         try:
@@ -87,6 +105,7 @@ class JointBoardNode(Node):
         self.controller_seen = False       # ... has been, once
         self.answered_cycle = -1
         self.last_command_stamp = -1.0
+        self.ignored_repeats = 0           # a second command for an instant already latched
         self.last_state = self.board.state
         self.state_msg = JointState(name=[joint.name])
         self.drive_msg = Float64MultiArray()
@@ -119,6 +138,7 @@ class JointBoardNode(Node):
         positions, velocities = msg.position[i::n], msg.velocity[i::n]
         self.cycle = cycle
         self.cycle_time = topics.stamp_to_ns(msg.header.stamp) * 1e-9
+        positions = self.link.encoder(self.cycle_time, positions, self.board.config.resolution)
         report = self.board.process_samples(positions, velocities)
         if self.bus is not None:
             self.bus.report(self.axis, report.position, report.velocity, report.effort)
@@ -163,12 +183,13 @@ class JointBoardNode(Node):
         present = self.count_publishers(topics.EFFORT_COMMAND) > 0
         if present:
             self.controller_present = self.controller_seen = True
-            self.board.silence_cause = ''
+            if self.board.silence_cause == CONTROLLER_GONE:
+                self.board.silence_cause = ''
             return
         if self.controller_present:
             self.get_logger().error(f'{self.joint_name}: the controller left the graph '
                                     '(process ended): no more commands; the watchdog stops the drive')
-            self.board.silence_cause = 'the controller left the graph'
+            self.board.silence_cause = CONTROLLER_GONE
         self.controller_present = False
         if self.pending and self.controller_seen:
             self.finish_cycle()          # nobody will answer: the watchdog decides, in sim time
@@ -179,21 +200,30 @@ class JointBoardNode(Node):
         spoken; the board rejects the value (the watchdog counts it as no command)."""
         self.controller_present = self.controller_seen = True
         stamp = topics.stamp_to_ns(msg.header.stamp) * 1e-9
-        if self._latch(msg):
-            self.last_command_stamp = stamp
-        if self.pending and stamp >= self.required_stamp - 1e-12:
-            self.finish_cycle()
-
-    def _latch(self, msg: JointState) -> bool:
         try:
             index = msg.name.index(self.joint_name)
             effort = msg.effort[index]
         except (ValueError, IndexError):
+            effort = None
             reason = (f'{self.joint_name}: command names {list(msg.name)} with '
                       f'{len(msg.effort)} efforts: no effort for this joint')
             self.board.reject(reason)
             self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
-            return False
+        if effort is not None:
+            delivered = self.link.deliver(stamp, effort)           # as the bus delivers it
+            if not delivered and self.link.dropped:
+                self.board.silence_cause = f'{self.link.dropped} commands lost on the bus (injected)'
+            for sent, value in delivered:
+                if sent <= self.last_command_stamp + 1e-12:
+                    self.ignored_repeats += 1          # one command per instant
+                elif self._latch(value):
+                    self.last_command_stamp = sent
+                    if self.board.silence_cause != CONTROLLER_GONE:
+                        self.board.silence_cause = ''
+        if self.pending and stamp >= self.required_stamp - 1e-12:
+            self.finish_cycle()
+
+    def _latch(self, effort) -> bool:
         if not self.board.command(effort, self.cycle_time):
             if self.board.last_rejection and self.board.state is not BoardState.FAULT:
                 self.get_logger().warn(f'rejected: {self.board.last_rejection}',
@@ -228,7 +258,12 @@ class JointBoardNode(Node):
         st.values = [KeyValue(key='state', value=b.state.value),
                      KeyValue(key='fault_reason', value=b.fault_reason),
                      KeyValue(key='rejected_commands', value=str(b.rejected_commands)),
-                     KeyValue(key='last_rejection', value=b.last_rejection)]
+                     KeyValue(key='last_rejection', value=b.last_rejection),
+                     KeyValue(key='ignored_repeats', value=str(self.ignored_repeats))]
+        if self.link.faults.active:
+            st.values += [KeyValue(key='injected_drops', value=str(self.link.dropped)),
+                          KeyValue(key='injected_duplicates', value=str(self.link.duplicated)),
+                          KeyValue(key='injected_glitches', value=str(self.link.glitches))]
         arr.status = [st]
         self.pub_diag.publish(arr)
 
