@@ -206,6 +206,12 @@ control:
   pid_response_time: 0.2           # s, triple pole of the PID variants (7.19)-(7.20)
   integral_limit: 50.0             # rad/s^2, largest integral contribution (anti-windup)
   max_data_age: 0.0075             # s, board data older than 3 periods stops a move
+  tolerances:                      # a move succeeds only within these (else: aborted: tolerance)
+    path: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]    # rad, |q_d - q| while the move runs
+    goal: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2]    # rad, |q_end - q| met within goal_time of the end
+    goal_time: 0.5                          # s
+    tool: 0.05                              # m, |p(q) - p(q_d)| of the tool point during the move
+    hold: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]   # rad, a hold drifting further is reported
 
 # Named joint configurations (DH angles, rad).
 poses:
@@ -269,6 +275,13 @@ assumptions:
     Not in the seed (it rejects the PID variant for wind-up, 7.4); a clamp we chose.
   control.max_data_age: >-
     Not in the seed; three controller periods.
+  control.tolerances: >-
+    Not in the seed (its tables 10.1-10.4 report errors up to 0.04 rad and 8 mm on the real
+    arm). A move that exceeds them ends "aborted: tolerance", as joint_trajectory_controller's
+    path and goal tolerances do. They are wide (0.2 rad, 5 cm) because the emulated wrist's
+    assumed Coulomb friction leaves the independent PID baseline 0.15 rad off on joint 6
+    today; tighten them once the friction is calibrated. The hold tolerance (0.05 rad)
+    reports a hold that drifts (an unmodelled payload sagging).
   singularity: >-
     The seed detects singularities (4.33, 4.34) without giving a threshold; these margins
     are ours (det J11 of UMIS is about 0.2 m^3 in its work space; det J22 = sin(theta_5)).

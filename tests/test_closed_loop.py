@@ -50,3 +50,18 @@ def test_with_10_percent_perturbation_hand_tuned_beats_response_time(setup, seed
                               friction_compensation='none', ideal_sensing=True)
         x[gains] = _deviation(run)[0][0]
     assert x['hand_tuned'] < x['response_time']
+
+
+def test_an_unknown_payload_aborts_on_the_tolerances_a_known_one_succeeds():
+    """Issue: a 14 kg payload the controller is not told about 'succeeded' 12 cm off."""
+    from umis_control.model import load_description
+    from umis_control.trajectory import plan_named_move
+    from umis_control.model.robot import RobotModel
+    d = load_description()
+    start = d.move('reference').start
+    traj = plan_named_move(RobotModel.from_description(d), d.move('reference'), start, 0.0025)
+    opts = PlantOptions(initial_positions=start, payload_mass=14.0)
+    unknown = run_closed_loop(d, traj, plant_options=opts, settle_after=0.6)
+    assert any(e.startswith('aborted: tolerance') for _, e in unknown.events), unknown.events
+    known = run_closed_loop(d, traj, plant_options=opts, settle_after=0.6, controller_payload=14.0)
+    assert [e for _, e in known.events if not e.startswith('drifting')] == ['started', 'finished'], known.events

@@ -83,3 +83,68 @@ def test_supervisor_modes(model):
     r = sup.cycle(0.0125, q, np.zeros(6), ReferenceSample(0.0125, q, np.zeros(6), np.zeros(6), 1.0, 'n'), 'still')
     assert r.mode == 'stopped' and np.allclose(r.q_desired, q + 0.003)      # references ignored
     assert sup.cycle(0.015, q, np.zeros(6)).event == 'recovered'
+
+
+def _sup(model, **tol):
+    from umis_control.control.supervisor import Tolerances
+    law = build_law(model, 'computed_torque', 'hand_tuned', PERIOD, friction='none')
+    t = Tolerances(**{k: (np.full(6, v) if k in ('path', 'goal', 'hold') else v) for k, v in tol.items()})
+    return Supervisor(law, tolerances=t, tool_position=lambda q: np.asarray(q)[:3])
+
+
+def test_a_joint_beyond_its_path_tolerance_aborts_the_move_and_holds(model):
+    sup = _sup(model, path=0.01)
+    q = JOINTS_3_91
+    sup.cycle(0.0, q, np.zeros(6))
+    assert sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, q + 0.005, np.zeros(6), np.zeros(6), 1.0, 'm')).event == 'started'
+    off = q.copy()
+    off[4] -= 0.02
+    r = sup.cycle(0.005, off, np.zeros(6), ReferenceSample(0.005, q, np.zeros(6), np.zeros(6), 1.0, 'm'))
+    assert r.event == 'aborted: tolerance: joint 5 path error 0.02 rad > 0.01 rad'
+    assert r.mode == 'holding' and np.allclose(r.q_desired, off)          # holds where measured
+    # the rest of the aborted move's stream is ignored; a new move is taken
+    r = sup.cycle(0.0075, off, np.zeros(6), ReferenceSample(0.0075, q, np.zeros(6), np.zeros(6), 1.0, 'm'))
+    assert r.mode == 'holding' and not r.event and np.allclose(r.q_desired, off)
+    r = sup.cycle(0.01, off, np.zeros(6), ReferenceSample(0.01, off, np.zeros(6), np.zeros(6), 1.0, 'n'))
+    assert r.event == 'started'
+
+
+def test_the_tool_deviation_is_a_path_tolerance_too(model):
+    sup = _sup(model, tool=0.005)
+    q = JOINTS_3_91
+    sup.cycle(0.0, q, np.zeros(6))
+    r = sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, q + np.r_[0.006, 0, 0, 0, 0, 0], np.zeros(6), np.zeros(6), 1.0, 'm'))
+    assert r.event == 'aborted: tolerance: tool deviation 0.006 m > 0.005 m'
+
+
+def test_the_goal_must_be_met_within_goal_time(model):
+    q = JOINTS_3_91
+    end = q + np.r_[0.05, 0.01, 0.01, 0.01, 0.01, 0.01]
+    for reach, expected in ((True, 'finished'), (False, 'aborted: tolerance: joint 1 goal error 0.05 rad > 0.02 rad 0.01 s after the end')):
+        sup = _sup(model, goal=0.02, goal_time=0.01)
+        sup.cycle(0.0, q, np.zeros(6))
+        r = sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, end, np.zeros(6), np.zeros(6), 0.0025, 'm'))
+        assert r.event == 'started' and r.mode == 'settling'           # the end passed, not yet within
+        events = []
+        for k in range(2, 8):
+            r = sup.cycle(k * PERIOD, end if reach and k == 4 else q, np.zeros(6))
+            events += [r.event] if r.event else []
+        assert events == [expected]
+        assert r.mode == 'holding' and np.allclose(sup.hold_position, end if reach else q)
+
+
+def test_a_drifting_hold_is_reported_once(model):
+    sup = _sup(model, hold=0.05)
+    q = JOINTS_3_91
+    sup.cycle(0.0, q, np.zeros(6))
+    events = [sup.cycle(k * PERIOD, q - np.r_[0, 0, 0, 0, 0.001 * k, 0], np.zeros(6)).event for k in range(1, 80)]
+    drifts = [e for e in events if e]
+    assert drifts == ['drifting: joint 5 drifted 0.051 rad > 0.05 rad from where the hold began']
+
+
+def test_no_tolerances_change_no_outcome(model):
+    sup = Supervisor(build_law(model, 'computed_torque', 'hand_tuned', PERIOD, friction='none'))
+    q = JOINTS_3_91
+    sup.cycle(0.0, q, np.zeros(6))
+    sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, q + 1.0, np.zeros(6), np.zeros(6), 0.005, 'm'))
+    assert sup.cycle(0.005, q, np.zeros(6), ReferenceSample(0.005, q + 1.0, np.zeros(6), np.zeros(6), 0.005, 'm')).event == 'finished'

@@ -204,7 +204,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--ideal-sensing', action='store_true', help='boards pass the true state')
     p.add_argument('--perturbation', type=_finite_float, default=0.0, help='+-%% on link masses/inertias')
     p.add_argument('--perturbation-seed', type=int, default=0)
-    p.add_argument('--payload', type=_finite_float, default=0.0, help='kg at the tool')
+    p.add_argument('--payload', type=_finite_float, default=0.0,
+                   help='kg at the tool: the plant carries it, the controller and the planner know it')
+    p.add_argument('--unknown-payload', type=_finite_float, default=0.0, metavar='KG',
+                   help='kg more at the tool that only the plant knows of (robustness studies)')
     p.add_argument('--separate-boards', action='store_true', help='one process per board')
     p.add_argument('--log-dir', default='', help='where the nodes\' logs go (default: a temp dir)')
     p.add_argument('--record', default='', metavar='FILE',
@@ -254,12 +257,20 @@ def cmd_up(args) -> int:
         load_description(args.config).move(args.move)
     except KeyError as exc:
         raise CliError(str(exc).strip('"')) from None
+    from .model.payload import with_payload
+    try:                                   # a bad payload fails here, before any process starts
+        with_payload(load_description(args.config), args.payload + args.unknown_payload)
+        if args.payload < 0 or args.unknown_payload < 0:
+            raise ValueError('payload_mass: must be >= 0 kg')
+    except ValueError as exc:
+        raise CliError(f'--payload/--unknown-payload: {exc}') from None
     options = GraphOptions(config=args.config or '', law=args.law, gains=args.gains,
                            friction_compensation=args.friction_compensation,
                            mode='realtime' if args.realtime else 'lockstep',
                            friction=not args.no_friction, ideal_sensing=args.ideal_sensing,
                            perturbation_percent=args.perturbation,
                            perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
+                           unmodelled_payload_mass=args.unknown_payload,
                            separate_boards=args.separate_boards, log_dir=args.log_dir,
                            domain=args.domain, network=args.network)
     if not args.no_record:

@@ -32,6 +32,8 @@ from trajectory_msgs.msg import JointTrajectory
 from umis_control.control.plausibility import EncoderCheck
 from umis_control.control import FRICTION_COMPENSATIONS, ReferenceSample, Supervisor, build_law
 from umis_control.model import DescriptionError, forward_kinematics, gravity_torque, load_description
+from umis_control.control.supervisor import Tolerances
+from umis_control.model.payload import with_payload
 from umis_control.model.robot import RobotModel
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
@@ -54,6 +56,7 @@ class ControllerNode(Node):
                                     "velocity whose sign F uses: 'desired' or 'measured'")
         self.mode = declare(self, 'mode', 'lockstep', "'lockstep' (wait for due reference samples) or 'realtime'")
         max_age = declare(self, 'max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)')
+        payload = declare(self, 'payload_mass', 0.0, 'kg at the tool point, known to the model (the law)')
         if self.law_name not in LAWS:
             raise StartupError(f'parameter law: expected one of {LAWS}, got {self.law_name!r}')
         if self.gains_name not in GAINS:
@@ -62,9 +65,10 @@ class ControllerNode(Node):
             raise StartupError(f"parameter mode: expected 'lockstep' or 'realtime', got {self.mode!r}")
         try:
             description = load_description(config or None)
-        except DescriptionError as exc:
+            self.model = RobotModel.from_description(with_payload(description, payload))
+        except (DescriptionError, ValueError) as exc:
             raise StartupError(str(exc)) from None
-        self.model = RobotModel.from_description(description)
+        self.tolerances = Tolerances.from_settings(description.control)
         self.dof = self.model.dof
         self.joint_names = description.joint_names
         self.period = 1.0 / description.control.rate
@@ -316,7 +320,8 @@ class ControllerNode(Node):
         if self.supervisor is None:
             law = build_law(self.model, self.law_name, self.gains_name, self.period,
                             *self.law_options, q_start=q)
-            self.supervisor = Supervisor(law, lambda x: gravity_torque(self.model, x))
+            self.supervisor = Supervisor(law, lambda x: gravity_torque(self.model, x), self.tolerances,
+                                         lambda x: forward_kinematics(self.model, x)[-1][:3, 3])
         problems = [problem] if problem else []
         problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
         problems += stale
@@ -326,6 +331,8 @@ class ControllerNode(Node):
         reference = self.references.pop(t, None)
         for old in [k for k in self.references if k < t]:
             del self.references[old]
+        if reference is not None and reference.move_id == self.supervisor.aborted_move:
+            reference = None                     # what was streamed of a move aborted here
         if reference is not None:
             self.active_end_ns = int(round(reference.end_time * 1e9))
         started = time.perf_counter()
@@ -359,10 +366,14 @@ class ControllerNode(Node):
             self.report(result, t)
 
     def report(self, result, t: int):
-        level = DiagnosticStatus.ERROR if result.mode == 'stopped' else DiagnosticStatus.OK
+        level = (DiagnosticStatus.ERROR if result.mode == 'stopped' else
+                 DiagnosticStatus.WARN if result.event.startswith(('aborted', 'drifting')) else
+                 DiagnosticStatus.OK)
         message = result.event or result.mode
         if result.event.startswith('stopped'):
             self.get_logger().error(f'move stopped, holding: {result.event[9:]}')
+        elif result.event.startswith(('aborted', 'drifting')):
+            self.get_logger().warn(f'{result.event} (move {result.move_id})')
         elif result.event:
             self.get_logger().info(f'{result.event} (move {result.move_id})')
         arr = DiagnosticArray()

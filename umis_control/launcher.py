@@ -52,7 +52,8 @@ class GraphOptions:
     mode: str = 'lockstep'
     friction: bool = True
     gravity: bool = True
-    payload_mass: float = 0.0
+    payload_mass: float = 0.0        # kg at the tool: the plant carries it, the controller and planner know it
+    unmodelled_payload_mass: float = 0.0   # kg the plant carries that nobody is told of (robustness)
     perturbation_percent: float = 0.0
     perturbation_seed: int = 0
     ideal_sensing: bool = False
@@ -104,7 +105,7 @@ class Graph:
         from umis_msgs_py import topics
         common = {'config': o.config} if o.config else {}
         plant = dict(common, mode=o.mode, friction=o.friction, gravity=o.gravity,
-                     payload_mass=float(o.payload_mass),
+                     payload_mass=float(o.payload_mass + o.unmodelled_payload_mass),
                      perturbation_percent=float(o.perturbation_percent),
                      perturbation_seed=int(o.perturbation_seed),
                      required_publishers=[topics.EFFORT_COMMAND, topics.REFERENCE])
@@ -133,9 +134,11 @@ class Graph:
             self._start('joint_boards', 'umis_sim.joint_board_node', boards, ['--all'])
         self._start('controller', 'umis_control.controller_node',
                     dict(common, law=o.law, gains=o.gains, mode=o.mode,
-                         friction_compensation=o.friction_compensation))
+                         friction_compensation=o.friction_compensation,
+                         payload_mass=float(o.payload_mass)))
         self._start('trajectory', 'umis_control.trajectory_node',
-                    dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0))
+                    dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0,
+                         payload_mass=float(o.payload_mass)))
         self._start('plant', 'umis_sim.plant_node', plant)
 
     def expected_nodes(self) -> list:

@@ -31,6 +31,7 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
 from umis_control.model import DescriptionError, load_description
+from umis_control.model.payload import with_payload
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import (GoalRejected, check_trajectory, plan_cartesian_move,
                                      plan_joint_move, plan_named_move)
@@ -51,6 +52,7 @@ class TrajectoryNode(Node):
         self.lead = declare(self, 'lead_cycles', 4, 'controller cycles a sample is published ahead of its time')
         self.check_singularities = declare(self, 'check_singularities', True,
                                            'reject moves that come within the singularity margins')
+        payload = declare(self, 'payload_mass', 0.0, 'kg at the tool point: the torque checks of a goal carry it')
         first_goal_at = declare(self, 'first_goal_at', 0.0,
                                 'lockstep: the stream stops at this sim time (s) until the first goal '
                                 'has come, which then starts on the next cycle (0: off)')
@@ -62,9 +64,9 @@ class TrajectoryNode(Node):
                                'and lead_cycles >= 1')
         try:
             self.description = load_description(config or None)
-        except DescriptionError as exc:
+            self.model = RobotModel.from_description(with_payload(self.description, payload))
+        except (DescriptionError, ValueError) as exc:
             raise StartupError(str(exc)) from None
-        self.model = RobotModel.from_description(self.description)
         self.joint_names = self.description.joint_names
         self.period = 1.0 / self.description.control.rate
         self.period_ns = int(round(self.period * 1e9))
@@ -140,6 +142,9 @@ class TrajectoryNode(Node):
             elif event.startswith('stopped'):
                 self.move = None
                 self.status('aborted', DiagnosticStatus.ERROR, values.get('reason', event), goal_id=goal_id)
+            elif event.startswith('aborted') and values.get('move_id') == str(self.move[1]):
+                self.move = None               # outside its tolerances: the controller holds
+                self.status('aborted', DiagnosticStatus.ERROR, event[len('aborted: '):], goal_id=goal_id)
 
     # --- goals ---------------------------------------------------------------------------
     def _start_state(self):

@@ -9,11 +9,13 @@ independent in-process run, to sweep options fast (perturbation studies) and in 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from umis_control.control import ReferenceSample, Supervisor, build_law
+from umis_control.control.supervisor import Tolerances
+from umis_control.model.payload import with_payload
 from umis_control.model import RobotDescription, forward_kinematics, gravity_torque
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
@@ -34,6 +36,7 @@ class ClosedLoopRun:
     tool_desired: np.ndarray   # (K, 3)
     tracking: np.ndarray       # (K,) bool, a move sample was tracked
     modes: list
+    events: list = field(default_factory=list)     # (t, event) of the supervisor
 
 
 def make_boards(description: RobotDescription, periods_per_cycle=5, ideal_sensing=False,
@@ -53,9 +56,12 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
                     plant_options: PlantOptions, law: str = 'computed_torque',
                     gains: str = 'hand_tuned', friction_compensation: str = 'coulomb',
                     ideal_sensing: bool = False, start_time: float = 0.5,
-                    settle_after: float = 0.5) -> ClosedLoopRun:
-    """Hold, run ``trajectory`` from ``start_time`` (s), hold ``settle_after`` s more."""
-    model = RobotModel.from_description(description)
+                    settle_after: float = 0.5, controller_payload: float = 0.0) -> ClosedLoopRun:
+    """Hold, run ``trajectory`` from ``start_time`` (s), hold ``settle_after`` s more.
+
+    ``controller_payload`` (kg): the payload the controller's model knows of (the plant's is
+    ``plant_options.payload_mass``)."""
+    model = RobotModel.from_description(with_payload(description, controller_payload))
     period = trajectory.period
     n_per = int(round(period / plant_options.time_step))
     plant = Plant(description, plant_options)
@@ -63,13 +69,16 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         boards = make_boards(description, n_per, ideal_sensing)
         s = plant.read()
         law_obj = build_law(model, law, gains, period, friction_compensation, q_start=s.positions)
-        sup = Supervisor(law_obj, lambda q: gravity_torque(model, q))
+        sup = Supervisor(law_obj, lambda q: gravity_torque(model, q),
+                         Tolerances.from_settings(description.control),
+                         lambda q: forward_kinematics(model, q)[-1][:3, 3])
         pos = np.tile(s.positions, (n_per, 1))
         vel = np.tile(s.velocities, (n_per, 1))
         first = int(round(start_time / period))
         n_cycles = first + len(trajectory) + int(round(settle_after / period))
         end_time = start_time + trajectory.duration
         rec = {k: [] for k in ('t', 'qt', 'qm', 'qd', 'tau', 'pt', 'pd', 'trk', 'mode')}
+        events = []
         n = model.dof
         for k in range(n_cycles):
             t = k * period
@@ -100,6 +109,8 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
                              else forward_kinematics(model, result.q_desired)[-1][:3, 3].copy())
             rec['trk'].append(ref is not None)
             rec['mode'].append(result.mode)
+            if result.event:
+                events.append((t, result.event))
             efforts = np.array([o.efforts for o in outs]).T          # (n_per, n)
             brakes = np.array([o.brake[-1] for o in outs], dtype=bool)
             for p in range(n_per):
@@ -107,6 +118,6 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
                 pos[p], vel[p] = st.positions, st.velocities
         return ClosedLoopRun(np.array(rec['t']), np.array(rec['qt']), np.array(rec['qm']),
                              np.array(rec['qd']), np.array(rec['tau']), np.array(rec['pt']),
-                             np.array(rec['pd']), np.array(rec['trk']), rec['mode'])
+                             np.array(rec['pd']), np.array(rec['trk']), rec['mode'], events)
     finally:
         plant.close()

@@ -6,9 +6,17 @@ what is wrong with the board data (a board in fault, data too old). Modes:
 
 * ``holding``: no move active; track the hold position at rest (gravity + PD);
 * ``tracking``: a move is streaming; track its samples; at its end, hold its last point;
+* ``settling``: the move's last sample has passed but the arm is not yet within the goal
+  tolerance; it has ``goal_time`` to get there (joint_trajectory_controller's goal_time);
 * ``stopped``: the board data went bad during a move (fault, stale data): the move is
   dropped and the arm holds where it was measured; a new move is accepted only once the
   data is good again (:meth:`Supervisor.data_good` returns to ``holding``).
+
+A move succeeds ("finished") only within its tolerances (:class:`Tolerances`, the config's
+``control.tolerances``): a joint beyond its path tolerance or the tool beyond its deviation
+while the move runs, or a joint not within its goal tolerance ``goal_time`` after the end,
+aborts the move ("aborted: tolerance: ..."; the arm holds where it was measured). A hold
+that drifts beyond the hold tolerance from where it started is reported ("drifting: ...").
 """
 from __future__ import annotations
 
@@ -19,7 +27,35 @@ import numpy as np
 
 from .laws import ControlLaw, IndependentPID
 
-__all__ = ['ReferenceSample', 'CycleResult', 'Supervisor']
+__all__ = ['ReferenceSample', 'CycleResult', 'Supervisor', 'Tolerances']
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """rad per axis (path, goal, hold), s (goal_time), m (tool); None / 0: not checked."""
+    path: Optional[np.ndarray] = None
+    goal: Optional[np.ndarray] = None
+    goal_time: float = 0.0
+    tool: float = 0.0
+    hold: Optional[np.ndarray] = None
+
+    @classmethod
+    def from_settings(cls, control) -> 'Tolerances':
+        vec = lambda v: np.asarray(v, dtype=float) if len(v) else None   # noqa: E731
+        return cls(vec(control.path_tolerance), vec(control.goal_tolerance), control.goal_time,
+                   control.tool_tolerance, vec(control.hold_tolerance))
+
+
+def _beyond(errors, limits, what: str) -> str:
+    """The worst joint beyond its limit, in words; '' if none."""
+    if limits is None:
+        return ''
+    excess = np.abs(errors) / limits
+    i = int(np.argmax(excess))
+    if excess[i] <= 1.0:
+        return ''
+    return f'joint {i + 1} {what} {abs(errors[i]):.4g} rad > {limits[i]:.4g} rad'
+
 
 
 @dataclass(frozen=True)
@@ -45,13 +81,33 @@ class CycleResult:
 
 
 class Supervisor:
-    def __init__(self, law: ControlLaw, gravity_torque=None):
+    def __init__(self, law: ControlLaw, gravity_torque=None, tolerances: Tolerances = Tolerances(),
+                 tool_position=None):
         self.law = law
         self.mode = 'waiting'
         self.hold_position: Optional[np.ndarray] = None
         self.move_id = ''
         self.stop_reason = ''
+        self.aborted_move = ''                  # its remaining samples are ignored
+        self.tolerances = tolerances
         self._gravity = gravity_torque          # q -> G(q): preload of an independent PID
+        self._tool = tool_position              # q -> tool point (m): the tool-deviation check
+        self._settle_deadline = 0.0
+        self._hold_anchor = None                # measured q where the current hold began
+        self._drifting = False
+
+    def _start_hold(self, q):
+        self._hold_anchor = np.array(q, dtype=float)
+        self._drifting = False
+
+    def _path_violation(self, q, q_d) -> str:
+        tol = self.tolerances
+        text = _beyond(q_d - q, tol.path, 'path error')
+        if not text and tol.tool > 0 and self._tool is not None:
+            deviation = float(np.linalg.norm(self._tool(q) - self._tool(q_d)))
+            if deviation > tol.tool:
+                text = f'tool deviation {deviation:.4g} m > {tol.tool:.4g} m'
+        return text
 
     def stop(self, reason: str) -> Optional[CycleResult]:
         """Stop without a cycle (no data will come: every board is gone). The result carries
@@ -73,6 +129,7 @@ class Supervisor:
             if isinstance(self.law, IndependentPID) and self._gravity is not None:
                 self.law.preload(self._gravity(q))
             self.mode = 'holding'
+            self._start_hold(q)
         if problem:
             if self.mode != 'stopped':
                 event = f'stopped: {problem}'
@@ -82,18 +139,49 @@ class Supervisor:
             reference = None
         elif self.mode == 'stopped':
             self.mode, self.stop_reason, event = 'holding', '', 'recovered'
+            self._start_hold(q)
         zero = np.zeros_like(q)
-        if reference is not None and self.mode in ('holding', 'tracking'):
-            if self.mode == 'holding' or reference.move_id != self.move_id:
+        if reference is not None and reference.move_id and reference.move_id == self.aborted_move:
+            reference = None                   # the rest of an aborted move's stream
+        tol = self.tolerances
+        if reference is not None and self.mode in ('holding', 'tracking', 'settling'):
+            if self.mode != 'tracking' or reference.move_id != self.move_id:
                 event = 'started'
             self.mode, self.move_id = 'tracking', reference.move_id
             q_d, qd_d, qdd_d = reference.q, reference.qd, reference.qdd
-            if reference.time >= reference.end_time - 1e-9:
+            violation = self._path_violation(q, np.asarray(q_d, dtype=float))
+            if violation:
+                self.hold_position = q.copy()
+                self.mode, self.aborted_move = 'holding', self.move_id
+                event = f'aborted: tolerance: {violation}'
+                self._start_hold(q)
+                q_d, qd_d, qdd_d = self.hold_position, zero, zero
+            elif reference.time >= reference.end_time - 1e-9:
                 self.hold_position = np.array(reference.q, dtype=float)
-                self.mode, event = 'holding', 'finished'
+                if _beyond(self.hold_position - q, tol.goal, 'goal error'):
+                    self.mode, self._settle_deadline = 'settling', t + tol.goal_time
+                else:
+                    self.mode, event = 'holding', 'finished'
+                    self._start_hold(q)
         else:
             if self.mode == 'tracking':        # the stream stopped before its end
                 self.mode, event = 'holding', 'finished'
+                self._start_hold(q)
+            elif self.mode == 'settling':
+                miss = _beyond(self.hold_position - q, tol.goal, 'goal error')
+                if not miss:
+                    self.mode, event = 'holding', 'finished'
+                    self._start_hold(q)
+                elif t >= self._settle_deadline - 1e-9:
+                    self.mode, self.aborted_move = 'holding', self.move_id
+                    self.hold_position = q.copy()
+                    event = f'aborted: tolerance: {miss} {tol.goal_time:g} s after the end'
+                    self._start_hold(q)
+            elif self.mode == 'holding' and not event and self._hold_anchor is not None:
+                drift = _beyond(q - self._hold_anchor, tol.hold, 'drifted')
+                if drift and not self._drifting:
+                    event = f'drifting: {drift} from where the hold began'
+                self._drifting = bool(drift)
             q_d, qd_d, qdd_d = self.hold_position, zero, zero
         effort = self.law.torque(q, qd, q_d, qd_d, qdd_d)
         return CycleResult(effort, self.mode, np.asarray(q_d), np.asarray(qd_d), q_d - q,

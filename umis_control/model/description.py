@@ -133,6 +133,11 @@ class ControlSettings:
     pid_response_time: float = 0.2            # s, triple pole (7.19)-(7.20)
     integral_limit: float = 50.0              # rad/s^2, PID variant's integral contribution
     max_data_age: float = 0.0075              # s of sim time: older board data stops a move
+    path_tolerance: tuple = ()                # rad per axis, |q_d - q| while a move runs (): none
+    goal_tolerance: tuple = ()                # rad per axis, |q_end - q| within goal_time of the end
+    goal_time: float = 0.5                    # s after the end for the goal tolerance to be met
+    tool_tolerance: float = 0.0               # m, tool deviation |p(q) - p(q_d)| during a move (0: none)
+    hold_tolerance: tuple = ()                # rad per axis: a hold drifting further is reported
 
 
 @dataclass(frozen=True)
@@ -374,7 +379,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
 
 def _parse_control(r: _Reader, raw: Any, dof: int) -> ControlSettings:
     keys = {'rate', 'hand_tuned', 'response_time', 'natural_frequency', 'pid_response_time',
-            'integral_limit', 'max_data_age'}
+            'integral_limit', 'max_data_age', 'tolerances'}
     c = r.mapping(raw, 'control', {'rate', 'hand_tuned'}, keys)
     h = r.mapping(c['hand_tuned'], 'control.hand_tuned', {'kp', 'kv'})
     kp = r.vector(h['kp'], 'control.hand_tuned.kp', dof)
@@ -384,12 +389,34 @@ def _parse_control(r: _Reader, raw: Any, dof: int) -> ControlSettings:
             if v < 0:
                 r.fail(f'control.hand_tuned.{key}[{i}]', f'must not be negative, got {v!r}')
     values = {k: r.number(c[k], f'control.{k}', positive=True)
-              for k in keys - {'hand_tuned'} if k in c}
+              for k in keys - {'hand_tuned', 'tolerances'} if k in c}
+    if 'tolerances' in c:
+        values.update(_parse_tolerances(r, c['tolerances'], dof))
     settings = ControlSettings(hand_tuned_kp=kp, hand_tuned_kv=kv, **values)
     if settings.max_data_age < 1.0 / settings.rate:
         r.fail('control.max_data_age', f'must be at least one control period '
                f'({1.0 / settings.rate:g} s), got {settings.max_data_age!r}')
     return settings
+
+
+def _parse_tolerances(r: _Reader, raw: Any, dof: int) -> dict:
+    """control.tolerances: when a move counts as succeeded (joint_trajectory_controller's
+    path and goal tolerances, plus the tool's deviation and the hold's drift)."""
+    t = r.mapping(raw, 'control.tolerances', {'path', 'goal', 'goal_time', 'tool', 'hold'},
+                  {'path', 'goal', 'goal_time', 'tool', 'hold'})
+    out = {}
+    for key, field_name in (('path', 'path_tolerance'), ('goal', 'goal_tolerance'),
+                            ('hold', 'hold_tolerance')):
+        vec = r.vector(t[key], f'control.tolerances.{key}', dof)
+        for i, v in enumerate(vec):
+            if not 0 < v <= 3.2:
+                r.fail(f'control.tolerances.{key}[{i}]', f'must be in (0, 3.2] rad, got {v!r}')
+        out[field_name] = vec
+    out['goal_time'] = r.number(t['goal_time'], 'control.tolerances.goal_time', non_negative=True)
+    out['tool_tolerance'] = r.number(t['tool'], 'control.tolerances.tool', positive=True)
+    if out['goal_time'] > 60 or out['tool_tolerance'] > 2.0:
+        r.fail('control.tolerances', 'goal_time must be <= 60 s and tool <= 2 m')
+    return out
 
 
 def _parse_poses(r: _Reader, raw: Any, dof: int) -> tuple:
