@@ -75,12 +75,19 @@ class ControllerNode(Node):
         self.period_ns = int(round(self.period * 1e9))
         self.max_data_age = max_age or description.control.max_data_age
         self.law_options = (friction, friction_velocity)
+        q0 = np.array(description.pose(description.poses[0][0])) if description.poses \
+            else 0.5 * (self.model.lower_limits + self.model.upper_limits)
         try:   # validate names now: bad parameters fail at start-up, not at the first cycle
-            build_law(self.model, self.law_name, self.gains_name, self.period, friction,
-                      friction_velocity, q_start=np.array(description.pose(description.poses[0][0]))
-                      if description.poses else 0.5 * (self.model.lower_limits + self.model.upper_limits))
+            warm = build_law(self.model, self.law_name, self.gains_name, self.period, friction,
+                             friction_velocity, q_start=q0)
         except (ValueError, KeyError) as exc:
             raise StartupError(str(exc)) from None
+        # warm up (compiled kernels load on their first call): the first real cycle is on time,
+        # which real-time mode's 10 ms watchdog needs
+        zero = np.zeros(self.model.dof)
+        warm.torque(q0, zero, q0, zero, zero)
+        forward_kinematics(self.model, q0)
+        gravity_torque(self.model, q0)
         self.encoder_check = EncoderCheck(
             self.model.velocity_limits, self.period,
             [2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints])

@@ -289,6 +289,7 @@ class Monitor:
             n.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
         n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, topics.DIAGNOSTICS_QOS)
         self.pub_named = n.create_publisher(String, topics.NAMED_GOAL, 10)
         self.pub_joint = n.create_publisher(JointTrajectory, topics.JOINT_GOAL, 10)
         self.pub_pose = n.create_publisher(PoseStamped, topics.POSE_GOAL, 10)
@@ -296,6 +297,7 @@ class Monitor:
         self.last_measured_time = -1.0
         self.last_true = None
         self.controller_status = {}     # the controller's last status values
+        self.node_status = {}           # /diagnostics: status name -> last values (plant, boards)
         self._matched = set()           # goal publishers known to reach the trajectory node
 
     def _rec(self, kind, msg, fields):
@@ -331,6 +333,26 @@ class Monitor:
             if v.get('event'):
                 self.controller_events.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
                                                v['event'], v.get('reason', '')))
+
+    def _on_diagnostics(self, msg):
+        for st in msg.status:
+            if st.name == 'umis/plant' or st.name.startswith('umis/joint_board_'):
+                self.node_status[st.name] = dict(self._values(st), message=st.message)
+
+    def realtime_figures(self) -> dict:
+        """The plant's late cycles and worst lateness, and what the boards' watchdogs saw."""
+        plant = self.node_status.get('umis/plant', {})
+        boards = [v for k, v in self.node_status.items() if k.startswith('umis/joint_board_')]
+        def num(v, k):
+            try:
+                return float(v.get(k, 'nan'))
+            except ValueError:
+                return float('nan')
+        return {'cycles': int(num(plant, 'cycles')) if 'cycles' in plant else None,
+                'late_cycles': int(num(plant, 'late_cycles')) if 'late_cycles' in plant else None,
+                'worst_lateness_ms': num(plant, 'worst_lateness_ms'),
+                'stale_command_cycles': int(sum(num(b, 'stale_cycles') for b in boards)) if boards else None,
+                'max_command_age_ms': max((num(b, 'max_command_age_ms') for b in boards), default=float('nan'))}
 
     def spin(self, seconds: float):
         end = time.monotonic() + seconds
@@ -394,6 +416,25 @@ class Monitor:
             self.topics.set_duration(p.time_from_start, t)
             msg.points.append(p)
         self._publish_goal(self.pub_joint, msg)
+
+    def send_cartesian(self, poses, times, frame_id: str = 'base_link'):
+        """A Cartesian goal: tool transforms (4x4) reached at ``times`` (s from the start)."""
+        from geometry_msgs.msg import Transform
+        from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+        msg = MultiDOFJointTrajectory()
+        msg.header.frame_id = frame_id
+        for T, t in zip(poses, times):
+            from geometry_msgs.msg import Pose
+            pose = Pose()
+            self.topics.set_pose(pose, np.asarray(T))
+            tr = Transform()
+            tr.translation.x, tr.translation.y, tr.translation.z = \
+                pose.position.x, pose.position.y, pose.position.z
+            tr.rotation = pose.orientation
+            point = MultiDOFJointTrajectoryPoint(transforms=[tr])
+            self.topics.set_duration(point.time_from_start, t)
+            msg.points.append(point)
+        self._publish_goal(self.pub_cartesian, msg)
 
     def send_pose(self, T, frame_id: str = 'base_link'):
         from geometry_msgs.msg import PoseStamped

@@ -69,6 +69,10 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
         rtf_all = (monitor.last_measured_time - sim0) / (wall2 - wall1)
         rtf = ((monitor.last_measured_time - accepted['sim']) / (wall2 - accepted['wall'])
                if accepted and wall2 > accepted['wall'] else rtf_all)
+        realtime = None
+        if options.mode == 'realtime':
+            monitor.spin(1.1)            # the plant's and boards' periodic figures
+            realtime = monitor.realtime_figures()
     finally:
         if monitor is not None:
             monitor.close()
@@ -81,7 +85,10 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
            'real_time_factor_with_planning': round(rtf_all, 3),
            'logs': graph.log_dir, 'record': rec,
            'ros_domain': int(env.get('ROS_DOMAIN_ID', '0') or 0),
-           'discovery_range': env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')}
+           'discovery_range': env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET'),
+           'mode': options.mode}
+    if realtime is not None:
+        out['realtime'] = realtime
     if options.record:
         out.update(_from_recording(model, options.record, rec, graph.recorder_counts()))
     elif rec.state == 'succeeded':
@@ -98,7 +105,8 @@ def _from_recording(model, path: str, rec, counts: dict) -> dict:
     """The run's tables computed from its MCAP file (the analysis tool's way)."""
     from .analysis.recording import analyze_run, load_run
     out = {'recording': path,
-           'recorder': {k: counts.get(k) for k in ('received', 'written', 'files')}}
+           'recorder': {k: counts.get(k) for k in ('received', 'written', 'files', 'missing',
+                                                    'missing_by_topic')}}
     if rec.state != 'succeeded':
         return out
     run = load_run(path)
@@ -128,10 +136,15 @@ def print_up(result: dict):
         print('  max tool error:          ' + ' '.join(f'{k} {v:.2e}' for k, v in t['max_tool_error'].items()))
         if 'true_deviation' in result:
             print(f"  true tool deviation (plant): max {result['true_deviation']['norm']:.3e} m")
+    if result.get('realtime'):
+        f = result['realtime']
+        print(f"  real time: {f['late_cycles']} late cycles of {f['cycles']} (worst lateness "
+              f"{f['worst_lateness_ms']:.2f} ms); boards drove {f['stale_command_cycles']} cycles on a "
+              f"command not renewed (oldest {f['max_command_age_ms']:.2f} ms; watchdog 10 ms)")
     if result.get('recording'):
         r = result.get('recorder') or {}
         print(f"  recording: {result['recording']} ({r.get('written')} messages written of "
-              f"{r.get('received')} received); tables computed from it")
+              f"{r.get('received')} received, {r.get('missing')} missing); tables computed from it")
     print(f"  logs: {result['logs']}")
 
 

@@ -91,6 +91,8 @@ class JointBoard:
         self.rejected_commands = 0
         self.last_rejection = ''
         self.silence_cause = ''       # why commands stopped, when the node knows (watchdog reason)
+        self.stale_cycles = 0         # cycles driven on a command not renewed since the last one
+        self.max_command_age = 0.0    # s, the oldest command a cycle was driven on
 
     # --- encoder side -------------------------------------------------------------------
     def quantise(self, position: float) -> float:
@@ -168,6 +170,11 @@ class JointBoard:
         """Torques and brake of the servo periods starting at sim time ``cycle_start``."""
         cfg = self.config
         efforts, brakes = [], []
+        if self.state is BoardState.ENABLED:      # what the watchdog sees, cycle by cycle
+            age = cycle_start - self._command_time
+            if age > 1e-9:
+                self.stale_cycles += 1
+                self.max_command_age = max(self.max_command_age, age)
         for p in range(cfg.periods_per_cycle):
             t = cycle_start + p * cfg.servo_period
             if self.state is BoardState.ENABLED and \

@@ -259,7 +259,9 @@ class JointBoardNode(Node):
                      KeyValue(key='fault_reason', value=b.fault_reason),
                      KeyValue(key='rejected_commands', value=str(b.rejected_commands)),
                      KeyValue(key='last_rejection', value=b.last_rejection),
-                     KeyValue(key='ignored_repeats', value=str(self.ignored_repeats))]
+                     KeyValue(key='ignored_repeats', value=str(self.ignored_repeats)),
+                     KeyValue(key='stale_cycles', value=str(b.stale_cycles)),
+                     KeyValue(key='max_command_age_ms', value=f'{b.max_command_age * 1e3:.3f}')]
         if self.link.faults.active:
             st.values += [KeyValue(key='injected_drops', value=str(self.link.dropped)),
                           KeyValue(key='injected_duplicates', value=str(self.link.duplicated)),

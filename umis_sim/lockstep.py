@@ -47,14 +47,15 @@ class DriveCollector:
     def all_lost(self) -> bool:
         return len(self.lost) == self.dof
 
-    def inputs(self, cycle: int):
-        """(efforts, brakes), one row per servo period: the drives of ``cycle``; an axis
-        without one (lost, or never heard of) is unpowered with its brake engaged."""
+    def inputs(self, cycle: int, latest: bool = False):
+        """(efforts, brakes), one row per servo period: the drives of ``cycle`` (``latest``:
+        the newest drive of each board, real-time mode); an axis without one (lost, or never
+        heard of) is unpowered with its brake engaged."""
         n = self.periods
         efforts = np.zeros((n, self.dof))
         brakes = np.ones((n, self.dof), dtype=bool)
         for axis, (c, brake, e) in self.drives.items():
-            if c == cycle and axis not in self.lost:
+            if (c == cycle or latest) and axis not in self.lost:
                 efforts[:, axis - 1] = e
                 brakes[:, axis - 1] = brake
         return efforts, brakes

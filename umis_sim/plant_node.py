@@ -182,13 +182,17 @@ class PlantNode(Node):
 
     def integrate_cycle(self):
         n = self.periods_per_cycle
-        efforts, brakes = self.collector.inputs(self.cycle)
+        efforts, brakes = self.collector.inputs(self.cycle, latest=self.mode == 'realtime')
         pos, vel, eff = (np.empty((n, self.dof)) for _ in range(3))
         for p in range(n):
             s = self.plant.step(efforts[p], brakes[p])
             pos[p], vel[p], eff[p] = s.positions, s.velocities, s.efforts
         self.samples = (pos, vel, eff)
         self.cycle += 1
+
+    def realtime_figures(self) -> dict:
+        return {'sim_time': round(self.plant.time, 4), 'cycles': self.cycle,
+                'late_cycles': self.late_cycles, 'worst_lateness_ms': round(self.worst_lateness * 1e3, 3)}
 
     def diagnostics(self, level, message: str, **values):
         arr = DiagnosticArray()
@@ -301,15 +305,29 @@ def run_lockstep(node: PlantNode, executor):
 
 
 def run_realtime(node: PlantNode, executor):
+    """Paced by the wall clock from the moment the graph is complete (as lockstep starts):
+    a cycle whose integration ends more than a period after its deadline is late."""
+    while rclpy.ok() and not node.graph_ready():
+        _spin_for(executor, 0.05)
+    settle_end = time.monotonic() + node.startup_settle
+    while rclpy.ok() and time.monotonic() < settle_end:
+        _spin_for(executor, 0.05)
+    node.get_logger().info('graph complete: sim time starts (real time)')
     period = node.cycle_period_ns * 1e-9
-    t0 = time.monotonic()
+    t0 = last_report = time.monotonic()
     while rclpy.ok() and not node.finished():
         node.publish_cycle()
         node.integrate_cycle()
         deadline = t0 + node.cycle * period
         now = time.monotonic()
-        if now > deadline + period:
+        lateness = now - deadline
+        node.worst_lateness = max(node.worst_lateness, lateness)
+        if lateness > period:
             node.late_cycles += 1
+        if now - last_report > 1.0:           # the figures survive a SIGINT stop
+            last_report = now
+            node.diagnostics(DiagnosticStatus.OK if not node.late_cycles else DiagnosticStatus.WARN,
+                             'real time', **node.realtime_figures())
         while now < deadline:
             _spin_for(executor, deadline - now)
             now = time.monotonic()
@@ -324,15 +342,19 @@ def main(args=None):
         node = PlantNode()
         executor = EventsExecutor()
         executor.add_node(node)
-        (run_lockstep if node.mode == 'lockstep' else run_realtime)(node, executor)
-        node.publish_cycle()
+        try:
+            (run_lockstep if node.mode == 'lockstep' else run_realtime)(node, executor)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
         lost = ','.join(map(str, sorted(node.collector.lost)))
-        node.diagnostics(DiagnosticStatus.OK if not lost else DiagnosticStatus.WARN,
-                         'finished', sim_time=node.plant.time, cycles=node.cycle,
-                         late_cycles=node.late_cycles, lost_boards=lost)
-        node.get_logger().info(f'stopped at sim time {node.plant.time:.4f} s: {node.cycle} cycles, '
-                               f'{node.late_cycles} late, lost boards: {lost or "none"}')
-        _spin_for(executor, 0.1)
+        if rclpy.ok():                   # a normal end (duration): the last cycle and figures
+            node.publish_cycle()
+            node.diagnostics(DiagnosticStatus.OK if not lost else DiagnosticStatus.WARN,
+                             'finished', lost_boards=lost, **node.realtime_figures())
+            _spin_for(executor, 0.1)
+        figures = ', '.join(f'{k} {v}' for k, v in node.realtime_figures().items())
+        print(f'plant: stopped ({node.mode}): {figures}, lost boards: {lost or "none"}',
+              file=sys.stderr, flush=True)
     except StartupError as exc:
         print(f'plant: cannot start: {exc}', file=sys.stderr)
         return 2
