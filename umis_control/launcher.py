@@ -22,6 +22,8 @@ import numpy as np
 __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
 
 NODE_NAMES = ('plant', 'controller', 'trajectory')
+REALTIME_PRIORITY = 20     # real time: SCHED_RR for the loop's processes (as on an RT kernel),
+REALTIME_NICE = -10        # or, without the right to, a lower nice value
 RECORDER_LAG_CYCLES = 3     # lockstep: cycle k starts once the recorder holds cycle k - 3
 
 
@@ -140,6 +142,30 @@ class Graph:
                     dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0,
                          payload_mass=float(o.payload_mass)))
         self._start('plant', 'umis_sim.plant_node', plant)
+        if o.mode == 'realtime':
+            # not the trajectory node: its planning (a second of CPU) is background work, and
+            # it streams 4 cycles ahead
+            self._raise_priority(('plant', 'joint_boards', 'controller')
+                                 + tuple(n for n in self.procs if n.startswith('joint_board_')))
+
+    def _raise_priority(self, names):
+        """Real time: the control loop's processes before everything else on the machine (the
+        real stack runs them on a real-time kernel); needs the right to lower nice values."""
+        for name in names:
+            p = self.procs.get(name)
+            if p is None:
+                continue
+            try:               # every thread (the DDS threads too; later ones inherit it)
+                for tid in [p.pid] + [int(t) for t in os.listdir(f'/proc/{p.pid}/task') if int(t) != p.pid]:
+                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(REALTIME_PRIORITY))
+                continue
+            except (OSError, AttributeError):
+                pass
+            try:
+                os.setpriority(os.PRIO_PROCESS, p.pid, REALTIME_NICE)
+            except OSError as exc:
+                print(f'[umis] real time: cannot raise the priority of {name} ({exc}); '
+                      'late cycles are likelier', file=sys.stderr)
 
     def expected_nodes(self) -> list:
         from umis_control.model import load_description

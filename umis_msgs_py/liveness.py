@@ -21,6 +21,15 @@ LEASE_DURATION = 3.0           # s: a killed process leaves the graph within thi
 CHECK_PERIOD = 0.1             # s of wall time between liveness checks of a waiting handshake
 
 
+def freeze_startup_objects():
+    """Move every object made so far (modules, kernels, the node) out of the garbage
+    collector's sight: a full collection then takes microseconds instead of the tens of
+    milliseconds that would stall a 2.5 ms cycle (and trip a real-time watchdog)."""
+    import gc
+    gc.collect()
+    gc.freeze()
+
+
 def use_liveness_profile():
     """Load the package's participant profile in this process (before ``rclpy.init``)."""
     if os.path.exists(PROFILE):

@@ -13,7 +13,7 @@ def spin_node(factory, label: str, on_exit=None, args=None) -> int:
     and returns 2; Ctrl-C and external shutdown end it cleanly (0). ``on_exit(node)`` runs
     before the node is destroyed.
     """
-    from .liveness import use_liveness_profile
+    from .liveness import freeze_startup_objects, use_liveness_profile
     use_liveness_profile()            # before the participant exists
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -24,6 +24,7 @@ def spin_node(factory, label: str, on_exit=None, args=None) -> int:
         node = factory()
         executor = EventsExecutor()
         executor.add_node(node)
+        freeze_startup_objects()
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)   # never without a timeout (rclpy 7.1.6 bug)
     except StartupError as exc:

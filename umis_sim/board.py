@@ -91,7 +91,7 @@ class JointBoard:
         self.rejected_commands = 0
         self.last_rejection = ''
         self.silence_cause = ''       # why commands stopped, when the node knows (watchdog reason)
-        self.stale_cycles = 0         # cycles driven on a command not renewed since the last one
+        self.stale_cycles = 0         # cycles driven on a command older than one cycle (a missed one)
         self.max_command_age = 0.0    # s, the oldest command a cycle was driven on
 
     # --- encoder side -------------------------------------------------------------------
@@ -172,7 +172,7 @@ class JointBoard:
         efforts, brakes = [], []
         if self.state is BoardState.ENABLED:      # what the watchdog sees, cycle by cycle
             age = cycle_start - self._command_time
-            if age > 1e-9:
+            if age > cfg.periods_per_cycle * cfg.servo_period + 1e-9:
                 self.stale_cycles += 1
                 self.max_command_age = max(self.max_command_age, age)
         for p in range(cfg.periods_per_cycle):

@@ -26,7 +26,7 @@ from std_srvs.srv import Trigger
 
 from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
-from umis_msgs_py.liveness import CHECK_PERIOD, use_liveness_profile
+from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.board import BoardConfig, BoardState, JointBoard
 from umis_sim.injection import FaultyLink, LinkFaults
@@ -348,6 +348,7 @@ def _spin(nodes):
     executor = EventsExecutor()
     for n in nodes:
         executor.add_node(n)
+    freeze_startup_objects()
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)

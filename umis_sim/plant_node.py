@@ -27,7 +27,7 @@ from umis_control.model import load_description, DescriptionError
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
-from umis_msgs_py.liveness import CHECK_PERIOD
+from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects
 from umis_sim.lockstep import DriveCollector, recorder_due
 from umis_sim.plant import Plant, PlantOptions
 
@@ -342,6 +342,7 @@ def main(args=None):
         node = PlantNode()
         executor = EventsExecutor()
         executor.add_node(node)
+        freeze_startup_objects()
         try:
             (run_lockstep if node.mode == 'lockstep' else run_realtime)(node, executor)
         except (KeyboardInterrupt, ExternalShutdownException):
