@@ -148,3 +148,19 @@ def test_no_tolerances_change_no_outcome(model):
     sup.cycle(0.0, q, np.zeros(6))
     sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, q + 1.0, np.zeros(6), np.zeros(6), 0.005, 'm'))
     assert sup.cycle(0.005, q, np.zeros(6), ReferenceSample(0.005, q + 1.0, np.zeros(6), np.zeros(6), 0.005, 'm')).event == 'finished'
+
+
+def test_a_late_stream_never_finishes_a_move_early(model):
+    """Real time: samples may come late; the move tracks its last sample a few cycles, then
+    stops; it never counts as finished before its end (a run once 'succeeded' after 1.8 s of 4)."""
+    sup = _sup(model)
+    q = JOINTS_3_91
+    sup.cycle(0.0, q, np.zeros(6))
+    assert sup.cycle(0.0025, q, np.zeros(6), ReferenceSample(0.0025, q + 0.001, np.zeros(6), np.zeros(6), 1.0, 'm')).event == 'started'
+    for k in range(2, 6):                     # four late samples: tracked on the last one
+        r = sup.cycle(k * PERIOD, q, np.zeros(6))
+        assert r.mode == 'tracking' and not r.event and np.allclose(r.q_desired, q + 0.001)
+    r = sup.cycle(6 * PERIOD, q, np.zeros(6), ReferenceSample(6 * PERIOD, q + 0.002, np.zeros(6), np.zeros(6), 1.0, 'm'))
+    assert r.mode == 'tracking' and sup.missed_samples == 0      # the stream caught up
+    events = [sup.cycle(k * PERIOD, q, np.zeros(6)).event for k in range(7, 13)]
+    assert [e for e in events if e] == ['aborted: reference stream late: no sample for 5 cycles (t = 0.0275 s)']

@@ -121,7 +121,7 @@ class ControllerNode(Node):
             self.create_subscription(JointState, topics.board_state_topic(axis),
                                      lambda m, a=axis: self.on_report(a, m), topics.CONTROL_QOS)
         self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
-        self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.CONTROL_QOS)
+        self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.REFERENCE_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, topics.DIAGNOSTICS_QOS)
         self.create_timer(CHECK_PERIOD, self.check_liveness)
         self.get_logger().info(f'{self.law_name} ({self.gains_name} gains, friction '

@@ -24,6 +24,7 @@ __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
 NODE_NAMES = ('plant', 'controller', 'trajectory')
 REALTIME_PRIORITY = 20     # real time: SCHED_RR for the loop's processes (as on an RT kernel),
 REALTIME_NICE = -10        # or, without the right to, a lower nice value
+REALTIME_LEAD_CYCLES = 40  # real time: the reference stream runs 0.1 s ahead
 RECORDER_LAG_CYCLES = 3     # lockstep: cycle k starts once the recorder holds cycle k - 3
 
 
@@ -140,15 +141,17 @@ class Graph:
                          payload_mass=float(o.payload_mass)))
         self._start('trajectory', 'umis_control.trajectory_node',
                     dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0,
-                         payload_mass=float(o.payload_mass)))
+                         payload_mass=float(o.payload_mass),
+                         **({'lead_cycles': REALTIME_LEAD_CYCLES} if o.mode == 'realtime' else {})))
         self._start('plant', 'umis_sim.plant_node', plant)
         if o.mode == 'realtime':
-            # not the trajectory node: its planning (a second of CPU) is background work, and
-            # it streams 4 cycles ahead
             self._raise_priority(('plant', 'joint_boards', 'controller')
                                  + tuple(n for n in self.procs if n.startswith('joint_board_')))
+            # not the trajectory node: its planning (a second of CPU) would push the real-time
+            # class past the kernel's 95% budget, which then suspends the whole loop; it streams
+            # REALTIME_LEAD_CYCLES ahead instead, so that a late turn costs nothing
 
-    def _raise_priority(self, names):
+    def _raise_priority(self, names, priority: int = 0):
         """Real time: the control loop's processes before everything else on the machine (the
         real stack runs them on a real-time kernel); needs the right to lower nice values."""
         for name in names:
@@ -157,7 +160,7 @@ class Graph:
                 continue
             try:               # every thread (the DDS threads too; later ones inherit it)
                 for tid in [p.pid] + [int(t) for t in os.listdir(f'/proc/{p.pid}/task') if int(t) != p.pid]:
-                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(REALTIME_PRIORITY))
+                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(priority or REALTIME_PRIORITY))
                 continue
             except (OSError, AttributeError):
                 pass

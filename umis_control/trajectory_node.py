@@ -85,7 +85,7 @@ class TrajectoryNode(Node):
         self.peers_seen = set()         # 'controller', 'plant': seen on the graph once
         self.tool_msg = PoseStamped()
         self.tool_msg.header.frame_id = topics.BASE_FRAME
-        self.pub_ref = self.create_publisher(JointTrajectory, topics.REFERENCE, topics.CONTROL_QOS)
+        self.pub_ref = self.create_publisher(JointTrajectory, topics.REFERENCE, topics.REFERENCE_QOS)
         self.pub_tool = self.create_publisher(PoseStamped, topics.REFERENCE_TOOL_POSE, topics.OBSERVED_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, topics.TRAJECTORY_STATUS, topics.STATUS_QOS)
         self.create_subscription(Clock, topics.CLOCK, self.on_clock, topics.CLOCK_QOS)

@@ -95,6 +95,9 @@ class Supervisor:
         self._settle_deadline = 0.0
         self._hold_anchor = None                # measured q where the current hold began
         self._drifting = False
+        self._last_sample: Optional[ReferenceSample] = None
+        self.missed_samples = 0                 # tracking, no sample for the instant (real time)
+        self.max_missed = 4                     # in a row: the stream's lead; then the move stops
 
     def _start_hold(self, q):
         self._hold_anchor = np.array(q, dtype=float)
@@ -148,6 +151,7 @@ class Supervisor:
             if self.mode != 'tracking' or reference.move_id != self.move_id:
                 event = 'started'
             self.mode, self.move_id = 'tracking', reference.move_id
+            self._last_sample, self.missed_samples = reference, 0
             q_d, qd_d, qdd_d = reference.q, reference.qd, reference.qdd
             violation = self._path_violation(q, np.asarray(q_d, dtype=float))
             if violation:
@@ -163,8 +167,23 @@ class Supervisor:
                 else:
                     self.mode, event = 'holding', 'finished'
                     self._start_hold(q)
+        elif (self.mode == 'tracking' and self._last_sample is not None
+              and t < self._last_sample.end_time - 1e-9):
+            # a sample is late (real time: the stream runs behind): track the last one a few
+            # cycles, then stop; a move never 'finishes' before its end
+            self.missed_samples += 1
+            last = self._last_sample
+            if self.missed_samples > self.max_missed:
+                self.hold_position = q.copy()
+                self.mode, self.aborted_move = 'holding', self.move_id
+                event = (f'aborted: reference stream late: no sample for {self.missed_samples} '
+                         f'cycles (t = {t:.4f} s)')
+                self._start_hold(q)
+                q_d, qd_d, qdd_d = self.hold_position, zero, zero
+            else:
+                q_d, qd_d, qdd_d = last.q, zero, zero
         else:
-            if self.mode == 'tracking':        # the stream stopped before its end
+            if self.mode == 'tracking':        # the stream's last sample has passed
                 self.mode, event = 'holding', 'finished'
                 self._start_hold(q)
             elif self.mode == 'settling':
