@@ -136,3 +136,23 @@ def test_a_20_s_cartesian_line_under_load_succeeds(busy_cores, monkeypatch):
     assert rec.duration == pytest.approx(20.0)
     assert not [e for e in rec.controller_events if e[1].startswith(('stopped', 'aborted'))]
     print(f'20 s line under load: {wall:.1f} s of wall time')
+
+
+def test_realtime_up_reports_its_lateness_and_ends_honestly():
+    """Real time: the watchdogs keep their 10 ms meaning, so whether a run succeeds depends on
+    the machine's speed (bench/bench_realtime.py counts successes against the lockstep speed);
+    what must hold always: every run says how late it was, and it either succeeds with the
+    whole move or ends with the reason, never a move cut short counted as a success."""
+    for _ in range(2):
+        code, out, err = _finish(_umis('up', '--realtime', '--no-record', '--json'))
+        result = json.loads(out)
+        figures = result['realtime']
+        assert figures['late_cycles'] is not None and figures['worst_lateness_ms'] >= 0, figures
+        assert figures['stale_command_cycles'] is not None and figures['cycles'] > 400, figures
+        if result['state'] == 'succeeded':
+            assert code == 0 and result['tables']['max_joint_error'][5] < 0.2
+            assert result['real_time_factor'] == pytest.approx(1.0, abs=0.05)
+        else:
+            assert code == 1 and result['state'] in ('aborted', 'rejected')
+            assert 'watchdog' in result['reason'] or 'fault' in result['reason'] \
+                or 'late' in result['reason'], result['reason']
