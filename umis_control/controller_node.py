@@ -136,6 +136,7 @@ class ControllerNode(Node):
             return
         t = topics.stamp_to_ns(msg.header.stamp)
         if t <= self.last_cycle_ns:
+            self._answer_again(t)
             return
         if self._complete(self._take_reports(t, [(axis, msg.position[0], msg.velocity[0])])):
             self.try_cycle(t)
@@ -150,6 +151,12 @@ class ControllerNode(Node):
             entry[axis] = (float(q), float(qd))
         return entry
 
+    def _answer_again(self, t: int):
+        """A report of the last cycle came again (the plant resent its frame: a message was
+        lost): send the same command again; the boards take a command once per instant."""
+        if t == self.last_cycle_ns:
+            self.pub_cmd.publish(self.cmd)
+
     def _complete(self, entry: dict) -> bool:
         """Every board's report of the instant is in (a lost board is not waited for)."""
         return all(a in entry or a in self.lost_boards for a in range(1, self.dof + 1))
@@ -163,6 +170,7 @@ class ControllerNode(Node):
             return
         t = topics.stamp_to_ns(msg.header.stamp)
         if t <= self.last_cycle_ns:
+            self._answer_again(t)
             return
         self._take_reports(t, [(axis, q, qd) for axis, (q, qd)
                                in enumerate(zip(msg.position, msg.velocity), start=1)])

@@ -20,7 +20,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from .launcher import Graph, GraphError, GraphOptions, Monitor
+from .launcher import GraphError, GraphOptions, started_graph
 
 __all__ = ['FaultCase', 'CATALOGUE', 'run_fault', 'run_catalogue']
 
@@ -264,7 +264,6 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
     """Run one case on a fresh graph; the outcome (figures, messages, unmet promises)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from umis_msgs_py import topics
-    from umis_msgs_py.isolation import isolated_environment
     from .model import load_description
     start = load_description().move('reference').start
     options = GraphOptions(initial_positions=tuple(start), log_dir=os.path.join(workdir, case.name))
@@ -272,17 +271,10 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
     if extra.get('record') == '<tmp>':
         extra['record'] = os.path.join(workdir, f'{case.name}.mcap')
     options = replace(options, **extra)
-    lease = None
-    if env is None:
-        env, lease = isolated_environment(dict(os.environ))
-    graph = Graph(options, env)
-    monitor = None
     ctx = {'dead': set(), 'board_values': {}}
     diags = []            # (sim s, name, level, message)
     wall0 = time.monotonic()
-    try:
-        graph.start()
-        monitor = Monitor(f'faults_{case.name}', env=env)
+    with started_graph(options, env, f'faults_{case.name}') as (graph, monitor, env):
 
         def on_diag(msg):
             for st in msg.status:
@@ -331,12 +323,6 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
                 break
         monitor.spin(0.5)
         monitor.recording = False
-    finally:
-        if monitor is not None:
-            monitor.close()
-        graph.stop()
-        if lease is not None:
-            lease.release()
     return _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0)
 
 

@@ -8,24 +8,27 @@ node: it publishes goals and records what the graph publishes, for the summary a
 """
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 
-__all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError']
+__all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError', 'started_graph']
 
 NODE_NAMES = ('plant', 'controller', 'trajectory')
 REALTIME_PRIORITY = 20     # real time: SCHED_RR for the loop's processes (as on an RT kernel),
 REALTIME_NICE = -10        # or, without the right to, a lower nice value
 REALTIME_LEAD_CYCLES = 40  # real time: the reference stream runs 0.1 s ahead
-RECORDER_LAG_CYCLES = 3     # lockstep: cycle k starts once the recorder holds cycle k - 3
+RECORDER_LAG_CYCLES = 3
+PRE_GOAL_SAMPLES = 40      # the monitor keeps this many samples of each signal before a goal     # lockstep: cycle k starts once the recorder holds cycle k - 3
 
 
 def recorded_topics(dof: int, bus: bool = True) -> list:
@@ -242,6 +245,32 @@ class Graph:
         return False
 
 
+@contextmanager
+def started_graph(options: GraphOptions, env: Optional[dict] = None, node_name: str = 'launcher',
+                  record_signals: bool = True):
+    """(graph, monitor, env): the graph started with the launcher's monitor on it; on exit,
+    both ended and the domain released. ``env`` None: a ROS domain of its own and
+    localhost-only discovery (umis_msgs_py.isolation; ``options.domain`` / ``options.network``
+    override), announced on stderr; else ``env`` as it is (the caller isolates, as tests do)."""
+    from umis_msgs_py.isolation import isolated_environment
+    lease = None
+    if env is None:
+        env, lease = isolated_environment(dict(os.environ), options.domain, options.network)
+        print(f'[umis] {lease.describe()}', file=sys.stderr, flush=True)
+    graph = Graph(options, env)
+    monitor = None
+    try:
+        graph.start()
+        monitor = Monitor(node_name, record_signals=record_signals, env=env)
+        yield graph, monitor, env
+    finally:
+        if monitor is not None:
+            monitor.close()
+        graph.stop()
+        if lease is not None:
+            lease.release()
+
+
 @dataclass
 class MoveRecord:
     """What the graph published around one goal (arrays by controller cycle, sim time)."""
@@ -301,6 +330,7 @@ class Monitor:
         self.executor.add_node(self.node)
         self.recording = False
         self.data = {'measured': {}, 'error': {}, 'true': {}, 'tool': {}}
+        self._recent = {k: collections.deque(maxlen=PRE_GOAL_SAMPLES) for k in self.data}
         self.statuses, self.controller_events = [], []
         n = self.node
         qos = topics.OBSERVED_QOS
@@ -335,12 +365,15 @@ class Monitor:
             self.last_measured_time = t * 1e-9
         if kind == 'true':
             self.last_true = (t * 1e-9, np.array(msg.position))
+        if kind == 'tool':
+            p = fields[0]
+            value = self.topics.pose_to_matrix(p.position, p.orientation)
+        else:
+            value = [np.array(f) for f in fields]
         if self.recording:
-            if kind == 'tool':
-                p = fields[0]
-                self.data[kind][t] = self.topics.pose_to_matrix(p.position, p.orientation)
-            else:
-                self.data[kind][t] = [np.array(f) for f in fields]
+            self.data[kind][t] = value
+        else:                 # the last few, for a goal sent after they came (a gated start)
+            self._recent[kind].append((t, value))
 
     def _on_clock(self, msg):
         self.last_measured_time = self.topics.stamp_to_ns(msg.clock) * 1e-9
@@ -475,8 +508,9 @@ class Monitor:
     def run_goal(self, send, label: str, graph: Optional[Graph] = None, settle: float = 0.5,
                  timeout: float = 120.0, during=None) -> MoveRecord:
         """Send a goal, record until it ends (+ ``settle`` s of sim time), return the record."""
-        for k in self.data:
-            self.data[k] = {}
+        for k in self.data:                  # a gated move may start at an instant already seen
+            self.data[k] = dict(self._recent[k])
+            self._recent[k].clear()
         first_status = len(self.statuses)
         first_event = len(self.controller_events)
         self.recording = True

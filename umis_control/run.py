@@ -19,10 +19,9 @@ from dataclasses import replace
 import numpy as np
 
 from umis_control.analysis import SEED, max_x_deviation, move_tables
-from umis_control.launcher import Graph, GraphError, GraphOptions, Monitor
+from umis_control.launcher import GraphError, GraphOptions, started_graph
 from umis_control.model import load_description
 from umis_control.model.robot import RobotModel
-from umis_msgs_py.isolation import isolated_environment
 
 __all__ = ['run_move', 'demo']
 
@@ -44,16 +43,8 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
     named = description.move(move)            # KeyError names the known moves
     if options.initial_positions is None and named.start is not None:
         options = replace(options, initial_positions=tuple(named.start))
-    lease = None
-    if env is None:           # a graph of its own: private domain, localhost discovery
-        env, lease = isolated_environment(dict(os.environ), options.domain, options.network)
-        announce(f'[umis] {lease.describe()}')
     wall0 = time.monotonic()
-    graph = Graph(options, env)
-    monitor = None
-    try:
-        graph.start()
-        monitor = Monitor(record_signals=not options.record, env=env)
+    with started_graph(options, env, record_signals=not options.record) as (graph, monitor, env):
         monitor.wait_for_graph(graph, hold=hold)
         up = time.monotonic() - wall0
         sim0, wall1 = monitor.last_measured_time, time.monotonic()
@@ -73,12 +64,6 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
         if options.mode == 'realtime':
             monitor.spin(1.1)            # the plant's and boards' periodic figures
             realtime = monitor.realtime_figures()
-    finally:
-        if monitor is not None:
-            monitor.close()
-        graph.stop()
-        if lease is not None:
-            lease.release()
     out = {'move': move, 'state': rec.state, 'reason': rec.reason, 'law': options.law,
            'gains': options.gains, 'start_time': rec.start_time, 'duration': rec.duration,
            'startup_wall_s': round(up, 2), 'real_time_factor': round(rtf, 3),

@@ -129,10 +129,14 @@ class JointBoardNode(Node):
             cycle = int(msg.header.frame_id)
         except ValueError:
             return
-        if cycle == self.answered_cycle:            # the plant sent it again: answer again
-            self._emit_drive()
+        if cycle == self.cycle:
+            # the plant sent it again (a message of this cycle was lost, e.g. before discovery
+            # matched): report again, and answer again if answered; each is idempotent
+            self._send_report()
+            if cycle == self.answered_cycle:
+                self._emit_drive()
             return
-        if cycle <= self.cycle:
+        if cycle < self.cycle:
             return
         i, n = self.axis - 1, self.dof
         positions, velocities = msg.position[i::n], msg.velocity[i::n]
@@ -140,14 +144,11 @@ class JointBoardNode(Node):
         self.cycle_time = topics.stamp_to_ns(msg.header.stamp) * 1e-9
         positions = self.link.encoder(self.cycle_time, positions, self.board.config.resolution)
         report = self.board.process_samples(positions, velocities)
-        if self.bus is not None:
-            self.bus.report(self.axis, report.position, report.velocity, report.effort)
-        else:
-            self.state_msg.header.stamp = msg.header.stamp
-            self.state_msg.position = [report.position]
-            self.state_msg.velocity = [report.velocity]
-            self.state_msg.effort = [report.effort]
-            self.pub_state.publish(self.state_msg)
+        self.state_msg.header.stamp = msg.header.stamp
+        self.state_msg.position = [report.position]
+        self.state_msg.velocity = [report.velocity]
+        self.state_msg.effort = [report.effort]
+        self._send_report()
         # cycle 0 waits for the command answering report 0, then commands lag `latency`
         self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
         if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
@@ -156,6 +157,13 @@ class JointBoardNode(Node):
             self.pending = True
         else:
             self.finish_cycle()
+
+    def _send_report(self):
+        if self.bus is not None:
+            m = self.state_msg
+            self.bus.report(self.axis, m.position[0], m.velocity[0], m.effort[0])
+        else:
+            self.pub_state.publish(self.state_msg)
 
     def finish_cycle(self):
         self.pending = False
