@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from umis_control.control import ReferenceSample, Supervisor, build_law
+from umis_control.control import ReferenceSample, build_law
+from umis_control.control.cycle import ControllerCycle
 from umis_control.control.supervisor import Tolerances
 from umis_control.model.payload import with_payload
 from umis_control.model import RobotDescription, forward_kinematics, gravity_torque
@@ -68,29 +69,36 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
     try:
         boards = make_boards(description, n_per, ideal_sensing)
         s = plant.read()
-        law_obj = build_law(model, law, gains, period, friction_compensation, q_start=s.positions)
-        sup = Supervisor(law_obj, lambda q: gravity_torque(model, q),
-                         Tolerances.from_settings(description.control),
-                         lambda q: forward_kinematics(model, q)[-1][:3, 3])
+        # the controller node's own cycle (umis_control.control.cycle), stepped in graph order
+        core = ControllerCycle(
+            model, lambda q0: build_law(model, law, gains, period, friction_compensation, q_start=q0),
+            period=period, max_data_age=description.control.max_data_age, lockstep=True,
+            tolerances=Tolerances.from_settings(description.control),
+            encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
+            tool_position=lambda q: forward_kinematics(model, q)[-1][:3, 3],
+            gravity=lambda q: gravity_torque(model, q))
+        period_ns = int(round(period * 1e9))
+        end_ns = int(round(start_time / period)) * period_ns + int(round(trajectory.duration * 1e9))
         pos = np.tile(s.positions, (n_per, 1))
         vel = np.tile(s.velocities, (n_per, 1))
         first = int(round(start_time / period))
         n_cycles = first + len(trajectory) + int(round(settle_after / period))
-        end_time = start_time + trajectory.duration
         rec = {k: [] for k in ('t', 'qt', 'qm', 'qd', 'tau', 'pt', 'pd', 'trk', 'mode')}
         events = []
         n = model.dof
         for k in range(n_cycles):
-            t = k * period
+            t_ns = k * period_ns
+            t = t_ns * 1e-9
             reports = [b.process_samples(pos[:, i], vel[:, i]) for i, b in enumerate(boards)]
             q_m = np.array([r.position for r in reports])
-            qd_m = np.array([r.velocity for r in reports])
             i = k - first
             ref = None
             if 0 <= i < len(trajectory):
                 ref = ReferenceSample(t, trajectory.positions[i], trajectory.velocities[i],
-                                      trajectory.accelerations[i], end_time, 'move')
-            result = sup.cycle(t, q_m, qd_m, ref)
+                                      trajectory.accelerations[i], end_ns * 1e-9, 'move')
+            outs = core.take_reference(t_ns, ref)          # the stream covers t (4 ahead in the graph)
+            outs += core.take_reports(t_ns, [(a + 1, r.position, r.velocity) for a, r in enumerate(reports)])
+            result = outs[-1].result
             if k == 0:
                 for j, b in enumerate(boards):
                     b.command(float(result.effort[j]), t)

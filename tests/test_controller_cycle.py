@@ -1,0 +1,104 @@
+"""The controller's cycle core (umis_control.control.cycle) without ROS: the cases that only
+the live graph used to cover (late reports, stale data, a lost board, the stream behind and
+the catch-up in order, a lost stream, every board gone)."""
+import numpy as np
+import pytest
+
+from conftest import JOINTS_3_91
+from umis_control.control import ReferenceSample, build_law
+from umis_control.control.cycle import ControllerCycle
+
+P = 2_500_000            # ns, one cycle
+Q = JOINTS_3_91
+
+
+@pytest.fixture
+def core(model):
+    return ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned', 0.0025,
+                                                       'none', q_start=q0),
+                           period=0.0025, max_data_age=0.0075, lockstep=True)
+
+
+def _all(q=Q):
+    return [(a + 1, q[a], 0.0) for a in range(6)]
+
+
+def _sample(k, end_k, move='m', q=Q):
+    return ReferenceSample(k * P * 1e-9, q, np.zeros(6), np.zeros(6), end_k * P * 1e-9, move)
+
+
+def test_a_cycle_waits_for_every_board_of_its_instant(core):
+    assert core.take_reports(0, _all()[:5]) == []                # board 6 late
+    out = core.take_reports(0, _all()[5:])
+    assert [o.t_ns for o in out] == [0] and out[0].result.mode == 'holding'
+    assert core.take_reports(0, _all()) == []                    # answered: nothing again
+
+
+def test_the_stream_behind_holds_the_cycle_and_the_catch_up_runs_in_order(core):
+    core.take_reference(0, None)           # the stream has spoken: lockstep waits for it
+    core.take_reports(0, _all())
+    for k in (1, 2, 3):                    # reports come, the stream has not covered them
+        assert core.take_reports(k * P, _all()) == []
+    assert core.pending == P
+    out = core.take_reference(2 * P, None) + core.take_reference(3 * P, None)
+    assert [o.t_ns for o in out] == [P, 2 * P, 3 * P]            # in order, none skipped
+
+
+def test_stale_data_stops_the_move_naming_the_silent_board(core):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    core.take_reference(P, _sample(1, 100))
+    assert core.take_reports(P, _all())[0].result.event == 'started'
+    for k in range(2, 13):
+        core.take_reference(k * P, _sample(k, 100))
+    out = []
+    for k in range(2, 13):                 # board 4 falls silent (alive: real time, or a stall)
+        out += core.take_reports(k * P, [r for r in _all() if r[0] != 4])
+    stops = [o.result.event for o in out if o.result.event]
+    assert stops and stops[0].startswith('stopped: joint_board_4 data 0.0075 s old'), stops
+
+
+def test_a_lost_board_is_named_and_not_waited_for(core):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    core.take_reference(P, _sample(1, 100))
+    core.take_reports(P, _all())
+    core.take_reference(2 * P, _sample(2, 100))
+    assert core.take_reports(2 * P, [r for r in _all() if r[0] != 2]) == []
+    assert core.check_liveness(True, lambda a: True, True) == []    # slow, alive: it waits
+    out = core.check_liveness(True, lambda a: a != 2, True)          # the middleware: it left
+    assert [o.t_ns for o in out] == [2 * P]
+    assert out[0].result.event == 'stopped: joint_board_2 lost: left the graph (process ended)'
+    assert any('joint_board_2 left the graph' in text for _, text in core.notes)
+    core.take_reference(3 * P, None)
+    assert [o.t_ns for o in core.take_reports(3 * P, [r for r in _all() if r[0] != 2])] == [3 * P]
+
+
+def test_a_lost_stream_mid_move_stops_it_and_holds(core):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    core.take_reference(P, _sample(1, 100))
+    core.take_reports(P, _all())
+    assert core.take_reports(2 * P, _all()) == [] and core.pending == 2 * P
+    assert core.check_liveness(True, lambda a: True, True) == []     # alive: keep waiting
+    out = core.check_liveness(False, lambda a: True, True)
+    assert out[0].t_ns == 2 * P
+    assert out[0].result.event == 'stopped: reference stream lost: the trajectory node left the graph'
+
+
+def test_every_board_gone_stops_without_a_command(core):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    out = core.check_liveness(True, lambda a: False, False)
+    assert len(out) == 1 and not out[0].commanded
+    assert out[0].result.event.startswith('stopped: every joint board lost')
+    assert core.check_liveness(True, lambda a: False, False) == []   # said once
+
+
+def test_real_time_does_not_wait_for_the_stream(model):
+    core = ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned', 0.0025,
+                                                       'none', q_start=q0),
+                           period=0.0025, max_data_age=0.0075, lockstep=False)
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    assert [o.t_ns for o in core.take_reports(P, _all())] == [P]

@@ -1,0 +1,258 @@
+"""The controller's 400 Hz cycle around the law, without ROS: which instant runs when.
+
+The node (umis_control.controller_node) only translates topics to the calls below and
+publishes what they return; the in-process loop (umis_sim.closed_loop) steps the same object,
+so the two cannot drift apart.
+
+Inputs, all stamped with the sim instant (ns) they belong to:
+
+* :meth:`ControllerCycle.take_reports`: boards' reports (axis, q, qd) of an instant. A cycle
+  starts when every board's report of one instant is in (the EtherCAT frame: all axes at
+  once); a board given up as lost is not waited for.
+* :meth:`ControllerCycle.take_reference`: a reference sample, or ``None`` for "no move at
+  t". In lockstep the stream covers every instant, and a cycle waits until it has covered
+  its own; cycles that became ready meanwhile then run in order.
+* :meth:`ControllerCycle.set_board_fault`: a board's own diagnostics (ERROR or cleared).
+* :meth:`ControllerCycle.check_liveness`: what the middleware says of the peers. A waited-for
+  peer that has left the graph is given up: a lost board (the move stops naming it), a lost
+  stream (the move stops), every board gone (stop without a cycle). No wall-clock timeout.
+
+Each returns the cycles it ran (:class:`CycleOutput`), oldest first; :attr:`notes` collects
+what the node should log. Board data older than ``max_data_age`` (sim s) or a board in fault
+stops the move (the supervisor holds where the arm was measured); implausible samples are
+replaced before the law sees them (umis_control.control.plausibility).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, List, Optional
+
+import numpy as np
+
+from .plausibility import EncoderCheck
+from .supervisor import CycleResult, ReferenceSample, Supervisor, Tolerances
+
+__all__ = ['ControllerCycle', 'CycleOutput']
+
+
+@dataclass
+class CycleOutput:
+    t_ns: int                    # the instant of the reports this cycle answers
+    q: np.ndarray                # what the law used (board data, repaired if implausible)
+    qd: np.ndarray
+    result: CycleResult
+    implausible: list            # axes whose sample was replaced this cycle
+    commanded: bool = True       # False: a stop without data (no command, only the event)
+
+
+class ControllerCycle:
+    def __init__(self, model, make_law: Callable, *, period: float, max_data_age: float,
+                 lockstep: bool = True, tolerances: Tolerances = Tolerances(),
+                 encoder_resolution=None, tool_position=None, gravity=None):
+        """``make_law(q_start)``: the control law, built on the first complete set of reports
+        (the independent PID scales by the inertia there)."""
+        self.dof = model.dof
+        self.make_law = make_law
+        self.period = period
+        self.max_data_age = max_data_age
+        self.lockstep = lockstep
+        self.tolerances = tolerances
+        self.tool_position = tool_position
+        self.gravity = gravity
+        resolution = encoder_resolution if encoder_resolution is not None else np.zeros(self.dof)
+        self.encoder_check = EncoderCheck(model.velocity_limits, period, resolution)
+        self.supervisor: Optional[Supervisor] = None
+        self.stream_covered_ns = -1             # the reference stream's latest instant
+        self.stream_alive = False               # lockstep waits for the stream once it has spoken
+        self.reports = {}                       # stamp ns -> {axis: (q, qd)}
+        self.last_report = {}                   # axis -> (stamp ns, q, qd)
+        self.references = {}                    # stamp ns -> ReferenceSample
+        self.active_end_ns = -1                 # end of the streaming move (ns), -1: none
+        self.faults = {}                        # axis -> reason, from the boards' diagnostics
+        self.lost_boards = {}                   # axis -> why
+        self.pending: Optional[int] = None      # an instant waiting for the reference stream
+        self.last_cycle_ns = -1
+        self.cycles = 0
+        self.compute_times = []
+        self.notes = []                         # (level, text) for the node's log
+
+    # --- inputs ------------------------------------------------------------------------
+    def take_reports(self, t: int, reports) -> List[CycleOutput]:
+        """(axis, q, qd) reports of instant ``t``; [] for an instant already answered."""
+        if t <= self.last_cycle_ns:
+            return []
+        entry = self.reports.setdefault(t, {})
+        for axis, q, qd in reports:
+            self.last_report[axis] = (t, float(q), float(qd))
+            entry[axis] = (float(q), float(qd))
+        if self.complete(entry):
+            return self._try_cycle(t)
+        return self._check_stale()
+
+    def take_reference(self, t: int, sample: Optional[ReferenceSample]) -> List[CycleOutput]:
+        """A sample for instant ``t``, or None: the stream says "no move at t"."""
+        if sample is not None:
+            if t <= self.last_cycle_ns:
+                return []
+            self.references[t] = sample
+        return self._covered(t)
+
+    def set_board_fault(self, axis: int, reason: Optional[str]):
+        if reason:
+            self.faults[axis] = reason
+        else:
+            self.faults.pop(axis, None)
+
+    def check_liveness(self, stream_present: bool, board_present: Callable[[int], bool],
+                       any_board_present: bool) -> List[CycleOutput]:
+        """Waits last as long as the peer is alive: here the middleware's answer decides."""
+        outs = self._check_boards(board_present, any_board_present)
+        if self.pending is None or stream_present:
+            return outs
+        t = self.pending
+        self.pending = None
+        self.stream_alive = False          # no more waiting until the stream speaks again
+        if self.reference_due(t) and self.tracking:
+            self.notes.append(('error', f't = {t * 1e-9:.4f} s: the trajectory node left the graph '
+                                        'mid-move (process ended): stopping the move, holding'))
+            self.active_end_ns = -1
+            outs += self.run_cycle(t, 'reference stream lost: the trajectory node left the graph')
+        else:
+            self.notes.append(('warn', f't = {t * 1e-9:.4f} s: the trajectory node left the graph; '
+                                       'holding without a reference stream'))
+            outs += self.run_cycle(t)
+        return outs + self._run_ready()
+
+    # --- when an instant runs ------------------------------------------------------------
+    def complete(self, entry: dict) -> bool:
+        """Every board's report of the instant is in (a lost board is not waited for)."""
+        return all(a in entry or a in self.lost_boards for a in range(1, self.dof + 1))
+
+    @property
+    def tracking(self) -> bool:
+        return self.supervisor is not None and self.supervisor.mode == 'tracking'
+
+    def reference_due(self, t: int) -> bool:
+        """A sample for t is expected: a move is streaming and t is inside it."""
+        return self.active_end_ns >= t
+
+    def _covered(self, t: int) -> List[CycleOutput]:
+        self.stream_covered_ns = max(self.stream_covered_ns, t)
+        self.stream_alive = True
+        if self.pending is not None and self.pending <= t:
+            return self._try_cycle(self.pending) + self._run_ready()
+        return []
+
+    def _run_ready(self) -> List[CycleOutput]:
+        """Complete report sets that arrived while an older cycle waited, in order."""
+        outs = []
+        for t in sorted(k for k, e in self.reports.items() if self.complete(e) and k > self.last_cycle_ns):
+            if self.pending is not None:
+                break
+            outs += self._try_cycle(t)
+        return outs
+
+    def _try_cycle(self, t: int) -> List[CycleOutput]:
+        if self.pending is not None and self.pending < t:
+            return []               # an older cycle waits for the stream: this one runs after it
+        waiting = self.lockstep and (
+            (self.stream_alive and self.stream_covered_ns < t)       # the stream has not reached t
+            or (t not in self.references and self.reference_due(t) and self.tracking))
+        if waiting:
+            self.pending = t
+            return []
+        self.pending = None
+        return self.run_cycle(t)
+
+    def _check_stale(self) -> List[CycleOutput]:
+        """Run the oldest incomplete cycle once a newer one shows its data is too old."""
+        if not self.reports:
+            return []
+        newest, oldest = max(self.reports), min(self.reports)
+        if newest - oldest > int(self.max_data_age * 1e9) and not self.complete(self.reports[oldest]):
+            return self.run_cycle(oldest)
+        return []
+
+    def _check_boards(self, board_present, any_board_present) -> List[CycleOutput]:
+        """A board whose report is awaited and whose process has left the graph is lost."""
+        waiting = [t for t, e in self.reports.items() if t > self.last_cycle_ns and not self.complete(e)]
+        if not waiting:
+            return self._check_all_boards_gone(any_board_present)
+        entry = self.reports[min(waiting)]
+        missing = [a for a in range(1, self.dof + 1) if a not in entry and a not in self.lost_boards]
+        gone = [a for a in missing if not board_present(a)]
+        if not gone:
+            return []
+        for a in gone:
+            self.lost_boards[a] = 'left the graph (process ended)'
+        names = ', '.join(f'joint_board_{a}' for a in gone)
+        self.notes.append(('error', f'{names} left the graph (process ended): cycles run without '
+                                    f'{"it" if len(gone) == 1 else "them"}; the move stops'))
+        return self._run_ready()
+
+    def _check_all_boards_gone(self, any_board_present: bool) -> List[CycleOutput]:
+        """No report is awaited; if every board has left (the bus process ended), stop."""
+        if self.supervisor is None or len(self.lost_boards) == self.dof or any_board_present:
+            return []
+        for a in range(1, self.dof + 1):
+            self.lost_boards.setdefault(a, 'left the graph (process ended)')
+        reason = f'every joint board lost: left the graph (joint_board_1..{self.dof})'
+        self.notes.append(('error', f'{reason}: no data, no command; the boards brake on their own'))
+        self.active_end_ns = -1
+        result = self.supervisor.stop(reason)
+        if result is None:
+            return []
+        return [CycleOutput(self.last_cycle_ns, self.supervisor.hold_position, np.zeros(self.dof),
+                            result, [], commanded=False)]
+
+    # --- the cycle itself ------------------------------------------------------------------
+    def run_cycle(self, t: int, problem: str = '') -> List[CycleOutput]:
+        self.pending = None
+        data = self.reports.pop(t, {})
+        for old in [k for k in self.reports if k < t]:
+            del self.reports[old]
+        q = np.empty(self.dof)
+        qd = np.empty(self.dof)
+        stale = []
+        for axis in range(1, self.dof + 1):
+            if axis in data:
+                q[axis - 1], qd[axis - 1] = data[axis]
+            elif axis in self.last_report:
+                stamp, q[axis - 1], qd[axis - 1] = self.last_report[axis]
+                age = (t - stamp) * 1e-9
+                if age > self.max_data_age and axis not in self.lost_boards:
+                    stale.append(f'joint_board_{axis} data {age:.4f} s old (max {self.max_data_age:g} s)')
+            else:
+                return []                # never heard of this board: nothing to control yet
+        q, qd, implausible = self.encoder_check.filter(q, qd)
+        if implausible:
+            self.notes.append(('warn', f't = {t * 1e-9:.4f} s: implausible sample from '
+                                       f'{", ".join(f"joint_board_{a}" for a in implausible)} '
+                                       '(encoder glitch?): not used, extrapolated from the last good one'))
+        if self.supervisor is None:
+            self.supervisor = Supervisor(self.make_law(q), self.gravity, self.tolerances,
+                                         self.tool_position)
+        problems = [problem] if problem else []
+        problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
+        problems += stale
+        problems += [f'joint_board_{a} encoder implausible for {self.encoder_check.max_implausible} '
+                     'cycles in a row' for a in self.encoder_check.failing()]
+        problems += [f'joint_board_{a} in fault: {r}' for a, r in sorted(self.faults.items())]
+        reference = self.references.pop(t, None)
+        for old in [k for k in self.references if k < t]:
+            del self.references[old]
+        if reference is not None and reference.move_id == self.supervisor.aborted_move:
+            reference = None                     # what was streamed of a move aborted here
+        if reference is not None:
+            self.active_end_ns = int(round(reference.end_time * 1e9))
+        started = time.perf_counter()
+        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems))
+        self.compute_times.append(time.perf_counter() - started)
+        if len(self.compute_times) > 100000:
+            del self.compute_times[:50000]
+        self.last_cycle_ns = t
+        self.cycles += 1
+        if result.mode != 'tracking':
+            self.active_end_ns = -1 if result.event or result.mode == 'stopped' else self.active_end_ns
+        return [CycleOutput(t, q, qd, result, implausible)]
