@@ -21,6 +21,7 @@ from umis_control.model import RobotDescription, forward_kinematics, gravity_tor
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
 from umis_sim.board import BoardConfig, JointBoard
+from umis_sim.board_cycle import BoardCycle
 from umis_sim.plant import Plant, PlantOptions
 
 __all__ = ['ClosedLoopRun', 'run_closed_loop', 'make_boards']
@@ -68,6 +69,9 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
     plant = Plant(description, plant_options)
     try:
         boards = make_boards(description, n_per, ideal_sensing)
+        # the boards' side of the bus as the nodes run it (umis_sim.board_cycle): lockstep,
+        # latency 1, the controller always there
+        bus = [BoardCycle(b, i + 1, wait_for_controller=True) for i, b in enumerate(boards)]
         s = plant.read()
         # the controller node's own cycle (umis_control.control.cycle), stepped in graph order
         core = ControllerCycle(
@@ -89,7 +93,9 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         for k in range(n_cycles):
             t_ns = k * period_ns
             t = t_ns * 1e-9
-            reports = [b.process_samples(pos[:, i], vel[:, i]) for i, b in enumerate(boards)]
+            frames = [bc.frame(k, t, pos[:, i], vel[:, i]) for i, bc in enumerate(bus)]
+            reports = [report for report, _, _ in frames]
+            drives = [drive for _, drive, _ in frames]
             q_m = np.array([r.position for r in reports])
             i = k - first
             ref = None
@@ -99,13 +105,10 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             outs = core.take_reference(t_ns, ref)          # the stream covers t (4 ahead in the graph)
             outs += core.take_reports(t_ns, [(a + 1, r.position, r.velocity) for a, r in enumerate(reports)])
             result = outs[-1].result
-            if k == 0:
-                for j, b in enumerate(boards):
-                    b.command(float(result.effort[j]), t)
-            outs = [b.efforts_for_next_cycle(t) for b in boards]
-            if k > 0:
-                for j, b in enumerate(boards):
-                    b.command(float(result.effort[j]), t)
+            for j, bc in enumerate(bus):       # the command; it releases a waiting drive
+                released = bc.command(t, float(result.effort[j]))
+                if drives[j] is None:
+                    drives[j] = released
             q_true = pos[-1].copy()
             rec['t'].append(t)
             rec['qt'].append(q_true)
@@ -119,8 +122,8 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             rec['mode'].append(result.mode)
             if result.event:
                 events.append((t, result.event))
-            efforts = np.array([o.efforts for o in outs]).T          # (n_per, n)
-            brakes = np.array([o.brake[-1] for o in outs], dtype=bool)
+            efforts = np.array([d.efforts for d in drives]).T        # (n_per, n)
+            brakes = np.array([d.brake for d in drives], dtype=bool)
             for p in range(n_per):
                 st = plant.step(efforts[p], brakes)
                 pos[p], vel[p] = st.positions, st.velocities

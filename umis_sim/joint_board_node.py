@@ -29,9 +29,9 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_sim.board import BoardConfig, BoardState, JointBoard
+from umis_sim.board_cycle import BoardCycle
 from umis_sim.injection import FaultyLink, LinkFaults
 
-CONTROLLER_GONE = 'the controller left the graph'
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
 
@@ -96,16 +96,10 @@ class JointBoardNode(Node):
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         self.axis, self.dof, self.joint_name = axis, description.dof, joint.name
-        self.cycle = -1
-        self.cycle_time = 0.0
-        self.cycle_period = periods * 0.0005
-        self.required_stamp = 0.0          # sim time of the report the awaited command answers
-        self.pending = False               # a lockstep cycle waits for its command
-        self.controller_present = False    # a publisher of effort commands is on the graph
-        self.controller_seen = False       # ... has been, once
-        self.answered_cycle = -1
-        self.last_command_stamp = -1.0
-        self.ignored_repeats = 0           # a second command for an instant already latched
+        self.core = BoardCycle(self.board, axis, lockstep=self.mode == 'lockstep',
+                               command_latency=self.command_latency,
+                               wait_for_controller=self.wait_for_controller, link=self.link)
+        self.status_every = int(round(1.0 / self.core.cycle_period))     # cycles: 1 s
         self.last_state = self.board.state
         self.state_msg = JointState(name=[joint.name])
         self.drive_msg = Float64MultiArray()
@@ -123,40 +117,25 @@ class JointBoardNode(Node):
         self.create_timer(CHECK_PERIOD, self.check_controller)
         self.publish_diagnostics('started')
 
-    # --- plant side ---------------------------------------------------------------------
+    # --- plant side: frames to core calls ----------------------------------------------
     def on_frame(self, msg: JointState):
         try:
             cycle = int(msg.header.frame_id)
         except ValueError:
             return
-        if cycle == self.cycle:
-            # the plant sent it again (a message of this cycle was lost, e.g. before discovery
-            # matched): report again, and answer again if answered; each is idempotent
-            self._send_report()
-            if cycle == self.answered_cycle:
-                self._emit_drive()
-            return
-        if cycle < self.cycle:
-            return
         i, n = self.axis - 1, self.dof
-        positions, velocities = msg.position[i::n], msg.velocity[i::n]
-        self.cycle = cycle
-        self.cycle_time = topics.stamp_to_ns(msg.header.stamp) * 1e-9
-        positions = self.link.encoder(self.cycle_time, positions, self.board.config.resolution)
-        report = self.board.process_samples(positions, velocities)
-        self.state_msg.header.stamp = msg.header.stamp
-        self.state_msg.position = [report.position]
-        self.state_msg.velocity = [report.velocity]
-        self.state_msg.effort = [report.effort]
+        report, drive, again = self.core.frame(cycle, topics.stamp_to_ns(msg.header.stamp) * 1e-9,
+                                               msg.position[i::n], msg.velocity[i::n])
+        if report is None:
+            return
+        if not again:
+            self.state_msg.header.stamp = msg.header.stamp
+            self.state_msg.position = [report.position]
+            self.state_msg.velocity = [report.velocity]
+            self.state_msg.effort = [report.effort]
         self._send_report()
-        # cycle 0 waits for the command answering report 0, then commands lag `latency`
-        self.required_stamp = max(0.0, self.cycle_time - self.command_latency * self.cycle_period)
-        if (self.mode == 'lockstep' and self.board.state is not BoardState.FAULT
-                and self.last_command_stamp < self.required_stamp - 1e-12
-                and (self.controller_present or (self.wait_for_controller and not self.controller_seen))):
-            self.pending = True
-        else:
-            self.finish_cycle()
+        if drive is not None:
+            self._send_drive(drive, fresh=not again)
 
     def _send_report(self):
         if self.bus is not None:
@@ -165,79 +144,49 @@ class JointBoardNode(Node):
         else:
             self.pub_state.publish(self.state_msg)
 
-    def finish_cycle(self):
-        self.pending = False
-        out = self.board.efforts_for_next_cycle(self.cycle_time)
-        self.drive_msg.layout.data_offset = self.cycle
-        self.drive_msg.data = [float(out.brake[-1])] + list(out.efforts)
-        self.answered_cycle = self.cycle
-        self._emit_drive()
+    def _send_drive(self, drive, fresh: bool = True):
+        self.drive_msg.layout.data_offset = drive.cycle
+        self.drive_msg.data = drive.as_data()
+        if self.bus is not None:
+            self.bus.drive(self.axis, drive.cycle, self.drive_msg.data)
+        else:
+            self.pub_drive.publish(self.drive_msg)
+        if not fresh:
+            return
         if self.board.state is not self.last_state:
             self.last_state = self.board.state
             if self.board.state is BoardState.FAULT:
                 self.get_logger().error(f'{self.joint_name}: {self.board.fault_reason}')
             self.publish_diagnostics(self.board.fault_reason or self.board.state.value)
-        elif self.cycle % 400 == 0:
+        elif drive.cycle % self.status_every == 0:
             self.publish_diagnostics(self.board.state.value)
-
-    def _emit_drive(self):
-        if self.bus is not None:
-            self.bus.drive(self.axis, self.answered_cycle, self.drive_msg.data)
-        else:
-            self.pub_drive.publish(self.drive_msg)
 
     def check_controller(self):
         """Liveness, not a timeout: a waiting cycle waits while the controller is on the graph."""
         present = self.count_publishers(topics.EFFORT_COMMAND) > 0
-        if present:
-            self.controller_present = self.controller_seen = True
-            if self.board.silence_cause == CONTROLLER_GONE:
-                self.board.silence_cause = ''
-            return
-        if self.controller_present:
+        if not present and self.core.controller_present:
             self.get_logger().error(f'{self.joint_name}: the controller left the graph '
                                     '(process ended): no more commands; the watchdog stops the drive')
-            self.board.silence_cause = CONTROLLER_GONE
-        self.controller_present = False
-        if self.pending and self.controller_seen:
-            self.finish_cycle()          # nobody will answer: the watchdog decides, in sim time
+        drive = self.core.controller_presence(present)
+        if drive is not None:
+            self._send_drive(drive)      # nobody will answer: the watchdog decides, in sim time
 
-    # --- controller side ----------------------------------------------------------------
+    # --- controller side: commands to core calls ----------------------------------------
     def on_command(self, msg: JointState):
-        """A command answers the waiting cycle even when it is invalid: the controller has
-        spoken; the board rejects the value (the watchdog counts it as no command)."""
-        self.controller_present = self.controller_seen = True
-        stamp = topics.stamp_to_ns(msg.header.stamp) * 1e-9
         try:
-            index = msg.name.index(self.joint_name)
-            effort = msg.effort[index]
+            effort = msg.effort[msg.name.index(self.joint_name)]
         except (ValueError, IndexError):
             effort = None
             reason = (f'{self.joint_name}: command names {list(msg.name)} with '
                       f'{len(msg.effort)} efforts: no effort for this joint')
             self.board.reject(reason)
             self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
-        if effort is not None:
-            delivered = self.link.deliver(stamp, effort)           # as the bus delivers it
-            if not delivered and self.link.dropped:
-                self.board.silence_cause = f'{self.link.dropped} commands lost on the bus (injected)'
-            for sent, value in delivered:
-                if sent <= self.last_command_stamp + 1e-12:
-                    self.ignored_repeats += 1          # one command per instant
-                elif self._latch(value):
-                    self.last_command_stamp = sent
-                    if self.board.silence_cause != CONTROLLER_GONE:
-                        self.board.silence_cause = ''
-        if self.pending and stamp >= self.required_stamp - 1e-12:
-            self.finish_cycle()
-
-    def _latch(self, effort) -> bool:
-        if not self.board.command(effort, self.cycle_time):
-            if self.board.last_rejection and self.board.state is not BoardState.FAULT:
-                self.get_logger().warn(f'rejected: {self.board.last_rejection}',
-                                       throttle_duration_sec=1.0)
-            return False
-        return True
+        drive = self.core.command(topics.stamp_to_ns(msg.header.stamp) * 1e-9, effort)
+        for reason in self.core.rejections:
+            self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
+        self.core.rejections.clear()
+        if drive is not None:
+            self._send_drive(drive)
 
     def on_reset(self, request, response):
         response.success = self.board.reset()
@@ -259,7 +208,7 @@ class JointBoardNode(Node):
 
     def publish_diagnostics(self, message: str):
         arr = DiagnosticArray()
-        topics.set_stamp(arr.header.stamp, int(round(self.cycle_time * 1e9)))
+        topics.set_stamp(arr.header.stamp, int(round(self.core.cycle_time * 1e9)))
         b = self.board
         st = DiagnosticStatus(level=_LEVEL[b.state], name=f'umis/joint_board_{self.axis}',
                               hardware_id=self.joint_name, message=message)
@@ -267,7 +216,7 @@ class JointBoardNode(Node):
                      KeyValue(key='fault_reason', value=b.fault_reason),
                      KeyValue(key='rejected_commands', value=str(b.rejected_commands)),
                      KeyValue(key='last_rejection', value=b.last_rejection),
-                     KeyValue(key='ignored_repeats', value=str(self.ignored_repeats)),
+                     KeyValue(key='ignored_repeats', value=str(self.core.ignored_repeats)),
                      KeyValue(key='stale_cycles', value=str(b.stale_cycles)),
                      KeyValue(key='max_command_age_ms', value=f'{b.max_command_age * 1e3:.3f}')]
         if self.link.faults.active:
