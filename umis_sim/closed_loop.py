@@ -22,6 +22,7 @@ from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
 from umis_sim.board import BoardConfig, JointBoard
 from umis_sim.board_cycle import BoardCycle
+from umis_sim.lockstep import DriveCollector, integrate_cycle
 from umis_sim.plant import Plant, PlantOptions
 
 __all__ = ['ClosedLoopRun', 'run_closed_loop', 'make_boards']
@@ -72,6 +73,7 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         # the boards' side of the bus as the nodes run it (umis_sim.board_cycle): lockstep,
         # latency 1, the controller always there
         bus = [BoardCycle(b, i + 1, wait_for_controller=True) for i, b in enumerate(boards)]
+        collector = DriveCollector(model.dof, n_per)
         s = plant.read()
         # the controller node's own cycle (umis_control.control.cycle), stepped in graph order
         core = ControllerCycle(
@@ -89,7 +91,6 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         n_cycles = first + len(trajectory) + int(round(settle_after / period))
         rec = {k: [] for k in ('t', 'qt', 'qm', 'qd', 'tau', 'pt', 'pd', 'trk', 'mode')}
         events = []
-        n = model.dof
         for k in range(n_cycles):
             t_ns = k * period_ns
             t = t_ns * 1e-9
@@ -122,11 +123,9 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             rec['mode'].append(result.mode)
             if result.event:
                 events.append((t, result.event))
-            efforts = np.array([d.efforts for d in drives]).T        # (n_per, n)
-            brakes = np.array([d.brake for d in drives], dtype=bool)
-            for p in range(n_per):
-                st = plant.step(efforts[p], brakes)
-                pos[p], vel[p] = st.positions, st.velocities
+            for j, d in enumerate(drives):       # the plant's side, as the plant node runs it
+                collector.take(j + 1, k, d.brake, d.efforts)
+            pos, vel, _ = integrate_cycle(plant, *collector.inputs(k))
         return ClosedLoopRun(np.array(rec['t']), np.array(rec['qt']), np.array(rec['qm']),
                              np.array(rec['qd']), np.array(rec['tau']), np.array(rec['pt']),
                              np.array(rec['pd']), np.array(rec['trk']), rec['mode'], events)

@@ -28,7 +28,7 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
 from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects
-from umis_sim.lockstep import DriveCollector, recorder_due
+from umis_sim.lockstep import DriveCollector, integrate_cycle, recorder_due
 from umis_sim.plant import Plant, PlantOptions
 
 
@@ -181,13 +181,8 @@ class PlantNode(Node):
         self.pub_states.publish(self.joint_states)
 
     def integrate_cycle(self):
-        n = self.periods_per_cycle
         efforts, brakes = self.collector.inputs(self.cycle, latest=self.mode == 'realtime')
-        pos, vel, eff = (np.empty((n, self.dof)) for _ in range(3))
-        for p in range(n):
-            s = self.plant.step(efforts[p], brakes[p])
-            pos[p], vel[p], eff[p] = s.positions, s.velocities, s.efforts
-        self.samples = (pos, vel, eff)
+        self.samples = integrate_cycle(self.plant, efforts, brakes)
         self.cycle += 1
 
     def realtime_figures(self) -> dict:
