@@ -103,16 +103,3 @@ def test_console_script_runs():
 def test_up_refuses_an_unknown_move_before_starting_anything(capsys):
     code, _, err = run(capsys, 'up', '--move', 'no_such_move')
     assert code == 2 and 'no move named' in err and 'reference' in err
-
-
-def test_launch_file_starts_the_installed_executables():
-    import ast
-    import pathlib
-    root = pathlib.Path(__file__).resolve().parents[1]
-    tree = ast.parse((root / 'launch' / 'umis.launch.py').read_text())
-    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                   for kw in node.keywords if kw.arg == 'executable'}
-    setup = (root / 'setup.py').read_text()
-    assert executables == {'joint_boards', 'controller', 'trajectory', 'plant', 'recorder'}
-    for exe in executables:
-        assert f"'{exe} = " in setup

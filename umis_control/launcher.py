@@ -3,12 +3,11 @@
 :class:`Graph` starts the plant, the joint boards, the controller and the trajectory node as
 processes (``python -m`` of their modules: works for pip and colcon installs alike), waits
 until every node is on the graph and the controller is holding, and ends every process it
-started, by PID (SIGINT, then SIGTERM, then SIGKILL). :class:`Monitor` is the launcher's own
-node: it publishes goals and records what the graph publishes, for the summary and tables.
+started, by PID (SIGINT, then SIGTERM, then SIGKILL). The launcher's own node, which sends
+goals and follows the graph, is :class:`umis_control.monitor.Monitor` (re-exported here).
 """
 from __future__ import annotations
 
-import collections
 import os
 import signal
 import subprocess
@@ -16,64 +15,13 @@ import sys
 import tempfile
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from typing import Optional
-
-import numpy as np
 
 __all__ = ['GraphOptions', 'Graph', 'Monitor', 'MoveRecord', 'GraphError', 'started_graph']
 
-NODE_NAMES = ('plant', 'controller', 'trajectory')
-REALTIME_PRIORITY = 20     # real time: SCHED_RR for the loop's processes (as on an RT kernel),
-REALTIME_NICE = -10        # or, without the right to, a lower nice value
-REALTIME_LEAD_CYCLES = 40  # real time: the reference stream runs 0.1 s ahead
-RECORDER_LAG_CYCLES = 3
-PRE_GOAL_SAMPLES = 40      # the monitor keeps this many samples of each signal before a goal     # lockstep: cycle k starts once the recorder holds cycle k - 3
-
-
-def recorded_topics(dof: int, bus: bool = True) -> list:
-    """Every topic the graph publishes: the recorder must hold them before time starts."""
-    from umis_msgs_py import topics as t
-    out = [t.CLOCK, t.PLANT_FRAME, t.PLANT_JOINT_STATES, t.EFFORT_COMMAND, t.REFERENCE,
-           t.REFERENCE_TOOL_POSE, t.TRAJECTORY_STATUS, t.CONTROLLER_JOINT_STATES,
-           t.CONTROLLER_TRACKING_ERROR, t.CONTROLLER_TOOL_POSE, t.CONTROLLER_STATUS]
-    if bus:
-        out += [t.BOARDS_STATE, t.BOARDS_DRIVE]
-    else:
-        for axis in range(1, dof + 1):
-            out += [t.board_state_topic(axis), t.board_drive_topic(axis)]
-    return out
-
-
-class GraphError(RuntimeError):
-    """The graph could not be started or did not answer; the message says which node."""
-
-
-@dataclass
-class GraphOptions:
-    config: str = ''
-    law: str = 'computed_torque'
-    gains: str = 'hand_tuned'
-    friction_compensation: str = 'coulomb'
-    mode: str = 'lockstep'
-    friction: bool = True
-    gravity: bool = True
-    payload_mass: float = 0.0        # kg at the tool: the plant carries it, the controller and planner know it
-    unmodelled_payload_mass: float = 0.0   # kg the plant carries that nobody is told of (robustness)
-    perturbation_percent: float = 0.0
-    perturbation_seed: int = 0
-    ideal_sensing: bool = False
-    separate_boards: bool = False
-    initial_positions: Optional[tuple] = None
-    extra_board_params: dict = field(default_factory=dict)
-    extra_plant_params: dict = field(default_factory=dict)
-    log_dir: str = ''
-    record: str = ''                 # MCAP file of the run ('' : no recorder)
-    record_params: dict = field(default_factory=dict)
-    first_goal_at: float = 0.5       # lockstep: sim s the stream waits at for the first goal
-    domain: Optional[int] = None     # ROS domain (None: a free one, or UMIS_DOMAIN_ID)
-    network: Optional[bool] = None   # discovery beyond localhost (None: UMIS_NETWORK)
-
+from .graph_spec import (REALTIME_NICE, REALTIME_PRIORITY, RECORDER_LAG_CYCLES,  # noqa: E402,F401
+                         GraphOptions, expected_node_names, graph_nodes, recorded_topics)
+from .monitor import GraphError, Monitor, MoveRecord  # noqa: E402
 
 def _ros_args(params: dict) -> list:
     args = ['--ros-args']
@@ -107,52 +55,15 @@ class Graph:
         self.procs[name] = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT)
 
     def start(self):
-        o = self.options
-        from umis_msgs_py import topics
-        common = {'config': o.config} if o.config else {}
-        plant = dict(common, mode=o.mode, friction=o.friction, gravity=o.gravity,
-                     payload_mass=float(o.payload_mass + o.unmodelled_payload_mass),
-                     perturbation_percent=float(o.perturbation_percent),
-                     perturbation_seed=int(o.perturbation_seed),
-                     required_publishers=[topics.EFFORT_COMMAND, topics.REFERENCE])
-        if o.initial_positions is not None:
-            plant['initial_positions'] = list(o.initial_positions)
-        plant.update(o.extra_plant_params)
-        boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, wait_for_controller=True,
-                      **o.extra_board_params)
-        if o.record:
-            from umis_control.model import load_description
-            dof = load_description(o.config or None).dof
-            self.record_report = os.path.join(self.log_dir, 'recorder.json')
-            self._start('recorder', 'umis_sim.recorder_node',
-                        dict(output=o.record, use_sim_time=True, report=self.record_report,
-                             **o.record_params))
-            if o.mode == 'lockstep':        # the graph never runs ahead of what it has received
-                plant['recorder_lag_cycles'] = RECORDER_LAG_CYCLES
-            plant.update(required_subscriber_node='recorder',
-                         required_subscriber_topics=recorded_topics(
-                dof, not o.separate_boards and o.extra_board_params.get('bus', True)))
-        if o.separate_boards:
-            from umis_control.model import load_description
-            for axis in range(1, load_description(o.config or None).dof + 1):
-                self._start(f'joint_board_{axis}', 'umis_sim.joint_board_node', dict(boards, axis=axis))
-        else:
-            self._start('joint_boards', 'umis_sim.joint_board_node', boards, ['--all'])
-        self._start('controller', 'umis_control.controller_node',
-                    dict(common, law=o.law, gains=o.gains, mode=o.mode,
-                         friction_compensation=o.friction_compensation,
-                         payload_mass=float(o.payload_mass)))
-        self._start('trajectory', 'umis_control.trajectory_node',
-                    dict(common, first_goal_at=float(o.first_goal_at) if o.mode == 'lockstep' else 0.0,
-                         payload_mass=float(o.payload_mass),
-                         **({'lead_cycles': REALTIME_LEAD_CYCLES} if o.mode == 'realtime' else {})))
-        self._start('plant', 'umis_sim.plant_node', plant)
-        if o.mode == 'realtime':
-            self._raise_priority(('plant', 'joint_boards', 'controller')
-                                 + tuple(n for n in self.procs if n.startswith('joint_board_')))
-            # not the trajectory node: its planning (a second of CPU) would push the real-time
-            # class past the kernel's 95% budget, which then suspends the whole loop; it streams
-            # REALTIME_LEAD_CYCLES ahead instead, so that a late turn costs nothing
+        """Start every node of the graph specification (umis_control.graph_spec), by PID."""
+        report = os.path.join(self.log_dir, 'recorder.json') if self.options.record else ''
+        if report:
+            self.record_report = report
+        specs = graph_nodes(self.options, recorder_report=report)
+        for spec in specs:
+            self._start(spec.name, spec.module, spec.params, spec.module_args)
+        if self.options.mode == 'realtime':
+            self._raise_priority([n.name for n in specs if n.realtime_class])
 
     def _raise_priority(self, names, priority: int = 0):
         """Real time: the control loop's processes before everything else on the machine (the
@@ -174,10 +85,7 @@ class Graph:
                       'late cycles are likelier', file=sys.stderr)
 
     def expected_nodes(self) -> list:
-        from umis_control.model import load_description
-        dof = load_description(self.options.config or None).dof
-        extra = ['recorder'] if self.options.record else []
-        return list(NODE_NAMES) + [f'joint_board_{a}' for a in range(1, dof + 1)] + extra
+        return expected_node_names(self.options)
 
     def check_alive(self):
         for name, p in self.procs.items():
@@ -271,307 +179,3 @@ def started_graph(options: GraphOptions, env: Optional[dict] = None, node_name: 
             lease.release()
 
 
-@dataclass
-class MoveRecord:
-    """What the graph published around one goal (arrays by controller cycle, sim time)."""
-    goal: str
-    state: str                      # succeeded, aborted, rejected, timeout
-    reason: str
-    statuses: list                  # (sim time, state, reason, values) of the trajectory node
-    controller_events: list         # (sim time, event, reason)
-    start_time: float = float('nan')
-    duration: float = float('nan')
-    times: np.ndarray = None        # controller cycles
-    q_measured: np.ndarray = None
-    error: np.ndarray = None        # q_d - q (board data)
-    effort: np.ndarray = None
-    q_true: np.ndarray = None       # plant, at the same instants
-    ref_times: np.ndarray = None
-    tool_desired: np.ndarray = None  # (K, 4, 4) reference stream
-    info: dict = field(default_factory=dict)
-
-
-class Monitor:
-    """The launcher's node: waits for the graph, sends goals, records the topics."""
-
-    def __init__(self, node_name: str = 'launcher', record_signals: bool = True,
-                 env: Optional[dict] = None):
-        """``record_signals`` False: follow only /clock and the statuses (a recorder holds the rest).
-
-        ``env``: the graph's environment; when this monitor creates the rclpy context, it joins
-        that environment's domain and discovery range."""
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.experimental.events_executor import EventsExecutor
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import String
-        from trajectory_msgs.msg import JointTrajectory, MultiDOFJointTrajectory
-        from umis_msgs_py import topics
-        self.topics = topics
-        if not rclpy.ok():
-            domain = None
-            if env is not None:
-                for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY',
-                            'FASTRTPS_DEFAULT_PROFILES_FILE'):
-                    if key in env:          # read by the middleware at init
-                        os.environ[key] = env[key]
-                    else:
-                        os.environ.pop(key, None)
-                domain = int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None
-            from umis_msgs_py.liveness import use_liveness_profile
-            use_liveness_profile()
-            rclpy.init(args=[], domain_id=domain)
-            self._owns_context = True
-        else:
-            self._owns_context = False
-        self.node = rclpy.create_node(node_name, namespace='/umis')
-        self.executor = EventsExecutor()
-        self.executor.add_node(self.node)
-        self.recording = False
-        self.data = {'measured': {}, 'error': {}, 'true': {}, 'tool': {}}
-        self._recent = {k: collections.deque(maxlen=PRE_GOAL_SAMPLES) for k in self.data}
-        self.statuses, self.controller_events = [], []
-        n = self.node
-        qos = topics.OBSERVED_QOS
-        if record_signals:
-            n.create_subscription(JointState, topics.CONTROLLER_JOINT_STATES,
-                                  lambda m: self._rec('measured', m, (m.position, m.effort)), qos)
-            n.create_subscription(JointState, topics.CONTROLLER_TRACKING_ERROR,
-                                  lambda m: self._rec('error', m, (m.position,)), qos)
-            n.create_subscription(JointState, topics.PLANT_JOINT_STATES,
-                                  lambda m: self._rec('true', m, (m.position,)), qos)
-            n.create_subscription(PoseStamped, topics.REFERENCE_TOOL_POSE,
-                                  lambda m: self._rec('tool', m, (m.pose,)), qos)
-        else:
-            from rosgraph_msgs.msg import Clock
-            n.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
-        n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
-        n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
-        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, topics.DIAGNOSTICS_QOS)
-        self.pub_named = n.create_publisher(String, topics.NAMED_GOAL, 10)
-        self.pub_joint = n.create_publisher(JointTrajectory, topics.JOINT_GOAL, 10)
-        self.pub_pose = n.create_publisher(PoseStamped, topics.POSE_GOAL, 10)
-        self.pub_cartesian = n.create_publisher(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, 10)
-        self.last_measured_time = -1.0
-        self.last_true = None
-        self.controller_status = {}     # the controller's last status values
-        self.node_status = {}           # /diagnostics: status name -> last values (plant, boards)
-        self._matched = set()           # goal publishers known to reach the trajectory node
-
-    def _rec(self, kind, msg, fields):
-        t = self.topics.stamp_to_ns(msg.header.stamp)
-        if kind == 'measured':
-            self.last_measured_time = t * 1e-9
-        if kind == 'true':
-            self.last_true = (t * 1e-9, np.array(msg.position))
-        if kind == 'tool':
-            p = fields[0]
-            value = self.topics.pose_to_matrix(p.position, p.orientation)
-        else:
-            value = [np.array(f) for f in fields]
-        if self.recording:
-            self.data[kind][t] = value
-        else:                 # the last few, for a goal sent after they came (a gated start)
-            self._recent[kind].append((t, value))
-
-    def _on_clock(self, msg):
-        self.last_measured_time = self.topics.stamp_to_ns(msg.clock) * 1e-9
-
-    @staticmethod
-    def _values(st):
-        return {kv.key: kv.value for kv in st.values}
-
-    def _on_status(self, msg):
-        for st in msg.status:
-            v = self._values(st)
-            self.statuses.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
-                                  v.get('state', ''), v.get('reason', ''), v))
-
-    def _on_controller(self, msg):
-        for st in msg.status:
-            v = self._values(st)
-            self.controller_status = v
-            if v.get('event'):
-                self.controller_events.append((self.topics.stamp_to_ns(msg.header.stamp) * 1e-9,
-                                               v['event'], v.get('reason', '')))
-
-    def _on_diagnostics(self, msg):
-        for st in msg.status:
-            if st.name == 'umis/plant' or st.name.startswith('umis/joint_board_'):
-                self.node_status[st.name] = dict(self._values(st), message=st.message)
-
-    def realtime_figures(self) -> dict:
-        """The plant's late cycles and worst lateness, and what the boards' watchdogs saw."""
-        plant = self.node_status.get('umis/plant', {})
-        boards = [v for k, v in self.node_status.items() if k.startswith('umis/joint_board_')]
-        def num(v, k):
-            try:
-                return float(v.get(k, 'nan'))
-            except ValueError:
-                return float('nan')
-        return {'cycles': int(num(plant, 'cycles')) if 'cycles' in plant else None,
-                'late_cycles': int(num(plant, 'late_cycles')) if 'late_cycles' in plant else None,
-                'worst_lateness_ms': num(plant, 'worst_lateness_ms'),
-                'stale_command_cycles': int(sum(num(b, 'stale_cycles') for b in boards)) if boards else None,
-                'max_command_age_ms': max((num(b, 'max_command_age_ms') for b in boards), default=float('nan'))}
-
-    def spin(self, seconds: float):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.02, max(0.001, end - time.monotonic())))
-
-    def spin_until(self, predicate, timeout: float, graph: Optional[Graph] = None, what: str = ''):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.02)
-            if graph is not None:
-                graph.check_alive()
-        if predicate():
-            return True
-        raise GraphError(f'timed out after {timeout:g} s waiting for {what}')
-
-    def wait_for_graph(self, graph: Graph, timeout: float = 90.0, hold: float = 0.5):
-        """Every node on the graph, sim time running, the controller holding for ``hold`` s
-        (at most until the trajectory node's gate: there sim time waits for the first goal)."""
-        if graph.options.mode == 'lockstep' and graph.options.first_goal_at > 0:
-            hold = min(hold, graph.options.first_goal_at)
-        expected = set(graph.expected_nodes())
-        def nodes_up():
-            names = {n for n, ns in self.node.get_node_names_and_namespaces() if ns == '/umis'}
-            self._missing = expected - names
-            return not self._missing
-        try:
-            self.spin_until(nodes_up, timeout, graph, 'the nodes to appear')
-            self.spin_until(lambda: self.last_measured_time >= hold, timeout, graph,
-                            f'the controller to hold for {hold} s of sim time')
-        except GraphError as exc:
-            raise GraphError(f'{exc} (missing: {sorted(getattr(self, "_missing", []))}; '
-                             f'logs in {graph.log_dir})') from None
-
-    # --- goals ---------------------------------------------------------------------------
-    def _publish_goal(self, publisher, msg, timeout: float = 10.0):
-        """Publish a goal once the trajectory node listens: a goal sent before its
-        subscription has matched this publisher would be lost (volatile topic)."""
-        if publisher not in self._matched:
-            end = time.monotonic() + timeout
-            while publisher.get_subscription_count() < 1 and time.monotonic() < end:
-                self.executor.spin_once(timeout_sec=0.02)
-            self.spin(0.3)            # let the subscriber match back (it drops what comes before)
-            if publisher.get_subscription_count() < 1:
-                raise GraphError(f'nobody subscribes to {publisher.topic_name} within {timeout:g} s '
-                                 f'(is the trajectory node up?)')
-            self._matched.add(publisher)
-        publisher.publish(msg)
-
-    def send_named(self, name: str):
-        from std_msgs.msg import String
-        self._publish_goal(self.pub_named, String(data=name))
-
-    def send_joint(self, joint_names, points, times):
-        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-        msg = JointTrajectory(joint_names=list(joint_names))
-        for q, t in zip(points, times):
-            p = JointTrajectoryPoint(positions=[float(x) for x in q])
-            self.topics.set_duration(p.time_from_start, t)
-            msg.points.append(p)
-        self._publish_goal(self.pub_joint, msg)
-
-    def send_cartesian(self, poses, times, frame_id: str = 'base_link'):
-        """A Cartesian goal: tool transforms (4x4) reached at ``times`` (s from the start)."""
-        from geometry_msgs.msg import Transform
-        from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
-        msg = MultiDOFJointTrajectory()
-        msg.header.frame_id = frame_id
-        for T, t in zip(poses, times):
-            from geometry_msgs.msg import Pose
-            pose = Pose()
-            self.topics.set_pose(pose, np.asarray(T))
-            tr = Transform()
-            tr.translation.x, tr.translation.y, tr.translation.z = \
-                pose.position.x, pose.position.y, pose.position.z
-            tr.rotation = pose.orientation
-            point = MultiDOFJointTrajectoryPoint(transforms=[tr])
-            self.topics.set_duration(point.time_from_start, t)
-            msg.points.append(point)
-        self._publish_goal(self.pub_cartesian, msg)
-
-    def send_pose(self, T, frame_id: str = 'base_link'):
-        from geometry_msgs.msg import PoseStamped
-        msg = PoseStamped()
-        msg.header.frame_id = frame_id
-        self.topics.set_pose(msg.pose, np.asarray(T))
-        self._publish_goal(self.pub_pose, msg)
-
-    def run_goal(self, send, label: str, graph: Optional[Graph] = None, settle: float = 0.5,
-                 timeout: float = 120.0, during=None) -> MoveRecord:
-        """Send a goal, record until it ends (+ ``settle`` s of sim time), return the record."""
-        for k in self.data:                  # a gated move may start at an instant already seen
-            self.data[k] = dict(self._recent[k])
-            self._recent[k].clear()
-        first_status = len(self.statuses)
-        first_event = len(self.controller_events)
-        self.recording = True
-        send()
-        final = {}
-        def ended():
-            if during is not None:
-                during(self, self.statuses[first_status:])
-            for _, state, reason, v in self.statuses[first_status:]:
-                if state in ('succeeded', 'aborted', 'rejected'):
-                    final.update(state=state, reason=reason)
-                    return True
-            return False
-        try:
-            self.spin_until(ended, timeout, graph, f'the end of goal {label}')
-        except GraphError as exc:        # no result in time, or a node died: the message says which
-            final.update(state='timeout', reason=str(exc))
-        if final.get('state') in ('succeeded', 'aborted'):
-            # the controller's own end of the move (finished / stopped) belongs to the record
-            try:
-                self.spin_until(lambda: any(e[1] == 'finished' or e[1].startswith('stopped')
-                                            for e in self.controller_events[first_event:]),
-                                5.0, graph, "the controller's end-of-move event")
-            except GraphError:
-                pass
-        end_sim = self.last_measured_time
-        self.spin_until(lambda: self.last_measured_time >= end_sim + settle, 60.0, graph,
-                            'the settling time')
-        self.recording = False
-        statuses = self.statuses[first_status:]
-        rec = MoveRecord(label, final['state'], final['reason'], statuses,
-                         self.controller_events[first_event:])
-        for _, state, _, v in statuses:
-            if state == 'accepted':
-                rec.start_time = float(v.get('start_time', 'nan'))
-                rec.duration = float(v.get('duration', 'nan'))
-                rec.info = v
-        self._assemble(rec)
-        return rec
-
-    def _assemble(self, rec: MoveRecord):
-        keys = set(self.data['measured']) & set(self.data['error'])
-        lost = len(set(self.data['measured']) ^ set(self.data['error']))
-        if self.data['true']:          # the plant's state of the same instants (the last may lag)
-            keys &= set(self.data['true'])
-        rec.info = dict(rec.info, lost_samples=lost)
-        common = sorted(keys)
-        if common:
-            rec.times = np.array(common) * 1e-9
-            rec.q_measured = np.array([self.data['measured'][t][0] for t in common])
-            rec.effort = np.array([self.data['measured'][t][1] for t in common])
-            rec.error = np.array([self.data['error'][t][0] for t in common])
-            if self.data['true']:
-                rec.q_true = np.array([self.data['true'][t][0] for t in common])
-        if self.data['tool']:
-            ts = sorted(self.data['tool'])
-            rec.ref_times = np.array(ts) * 1e-9
-            rec.tool_desired = np.array([self.data['tool'][t] for t in ts])
-
-    def close(self):
-        import rclpy
-        self.node.destroy_node()
-        if self._owns_context:
-            rclpy.try_shutdown()
