@@ -201,8 +201,11 @@ class Monitor:
             return not self._missing
         try:
             self.spin_until(nodes_up, timeout, graph, 'the nodes to appear')
-            self.spin_until(lambda: self.last_measured_time >= hold, timeout, graph,
-                            f'the controller to hold for {hold} s of sim time')
+            # or the trajectory node waits at its gate (latched status): sim time has stopped
+            # there, and a sample of the last cycles that reached this node late is not resent
+            self.spin_until(lambda: self.last_measured_time >= hold or any(
+                st[1] == 'waiting' for st in self.statuses), timeout, graph,
+                f'the controller to hold for {hold} s of sim time')
         except GraphError as exc:
             raise GraphError(f'{exc} (missing: {sorted(getattr(self, "_missing", []))}; '
                              f'logs in {graph.log_dir})') from None

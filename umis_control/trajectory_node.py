@@ -83,6 +83,7 @@ class TrajectoryNode(Node):
         self.gate_ns = int(round(first_goal_at * 1e9 / self.period_ns)) * self.period_ns \
             if first_goal_at > 0 else None   # closed until the first goal comes
         self.peers_seen = set()         # 'controller', 'plant': seen on the graph once
+        self._gate_announced = False
         self.tool_msg = PoseStamped()
         self.tool_msg.header.frame_id = topics.BASE_FRAME
         self.pub_ref = self.create_publisher(JointTrajectory, topics.REFERENCE, topics.REFERENCE_QOS)
@@ -273,6 +274,10 @@ class TrajectoryNode(Node):
             self.pub_ref.publish(self.idle_ref)
             t += self.period_ns
         self.covered_ns = horizon if self.covered_ns is None else max(self.covered_ns, horizon)
+        if self.gate_ns is not None and self.covered_ns >= self.gate_ns and not self._gate_announced:
+            self._gate_announced = True    # latched: a launcher that missed the last clocks knows
+            self.status('waiting', DiagnosticStatus.OK,
+                        f'for the first goal: the stream waits at t = {self.gate_ns * 1e-9:.4f} s')
 
     def stream(self):
         if self.move is None or self.now_ns is None:
