@@ -194,7 +194,9 @@ def _check_duplicates(o):
     p = []
     _need(o['move_state'] == 'succeeded', f"move {o['move_state']!r}: {o['message']!r}", p)
     _need(_total(o, 'injected_duplicates') > 0, 'no duplicate was injected', p)
-    _need(_total(o, 'ignored_repeats') == _total(o, 'injected_duplicates'),
+    # every injected duplicate is ignored (one command per instant); a retransmission (the
+    # plant resending a frame on a slow cycle) can add repeats of its own
+    _need(_total(o, 'ignored_repeats') >= _total(o, 'injected_duplicates'),
           'every duplicate must be ignored (one command per instant)', p)
     return p
 
