@@ -16,6 +16,7 @@ import numpy as np
 from .model import (DescriptionError, KinematicsError, inverse_kinematics, load_model,
                     pose_from_xyz_euler, pose_to_xyz_euler, tool_pose)
 from .model.urdf import write_urdf, urdf_string
+from .control import FRICTION_COMPENSATIONS, GAINS, LAWS
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
@@ -194,11 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('up', help='start the whole graph, run a named move, shut down')
     p.add_argument('--move', default='reference', help='a move of the config (default: reference)')
-    p.add_argument('--law', default='computed_torque',
-                   choices=['computed_torque', 'computed_torque_pid', 'independent_pid'])
-    p.add_argument('--gains', default='hand_tuned',
-                   choices=['hand_tuned', 'natural_frequency', 'response_time'])
-    p.add_argument('--friction-compensation', default='coulomb', choices=['none', 'coulomb', 'full'])
+    p.add_argument('--law', default='computed_torque', choices=LAWS)
+    p.add_argument('--gains', default='hand_tuned', choices=GAINS)
+    p.add_argument('--friction-compensation', default='coulomb', choices=FRICTION_COMPENSATIONS)
     p.add_argument('--realtime', action='store_true', help='wall-clock paced instead of lockstep')
     p.add_argument('--no-friction', action='store_true', help='plant without joint friction')
     p.add_argument('--ideal-sensing', action='store_true', help='boards pass the true state')

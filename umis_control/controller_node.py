@@ -28,7 +28,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from umis_control.control import FRICTION_COMPENSATIONS, ReferenceSample, build_law
+from umis_control.control import FRICTION_COMPENSATIONS, GAINS, LAWS, Event, Mode, ReferenceSample, build_law
 from umis_control.control.cycle import ControllerCycle
 from umis_control.control.supervisor import Tolerances
 from umis_control.model import DescriptionError, forward_kinematics, gravity_torque, load_description
@@ -39,8 +39,6 @@ from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare
 from umis_msgs_py.runner import spin_node
 
-LAWS = ('computed_torque', 'computed_torque_pid', 'independent_pid')
-GAINS = ('hand_tuned', 'natural_frequency', 'response_time')
 
 
 class ControllerNode(Node):
@@ -216,23 +214,26 @@ class ControllerNode(Node):
             self.report(result, out.t_ns)
 
     def report(self, result, t: int):
-        level = (DiagnosticStatus.ERROR if result.mode == 'stopped' else
-                 DiagnosticStatus.WARN if result.event.startswith(('aborted', 'drifting')) else
+        kind = result.event_kind
+        level = (DiagnosticStatus.ERROR if result.mode is Mode.STOPPED else
+                 DiagnosticStatus.WARN if kind in (Event.ABORTED, Event.DRIFTING) else
                  DiagnosticStatus.OK)
-        message = result.event or result.mode
-        if result.event.startswith('stopped'):
-            self.get_logger().error(f'move stopped, holding: {result.event[9:]}')
-        elif result.event.startswith(('aborted', 'drifting')):
+        message = result.event or str(result.mode)
+        if kind is Event.STOPPED:
+            self.get_logger().error(f'move stopped, holding: {result.event_reason}')
+        elif kind in (Event.ABORTED, Event.DRIFTING):
             self.get_logger().warn(f'{result.event} (move {result.move_id})')
-        elif result.event:
+        elif kind is not None:
             self.get_logger().info(f'{result.event} (move {result.move_id})')
         sup = self.core.supervisor
         arr = DiagnosticArray()
         topics.set_stamp(arr.header.stamp, t)
         st = DiagnosticStatus(level=level, name='umis/controller', hardware_id='control_pc',
                               message=message)
-        st.values = [KeyValue(key='mode', value=result.mode),
+        st.values = [KeyValue(key='mode', value=str(result.mode)),
                      KeyValue(key='event', value=result.event),
+                     KeyValue(key='event_kind', value=str(kind) if kind is not None else ''),
+                     KeyValue(key='event_reason', value=result.event_reason),
                      KeyValue(key='move_id', value=result.move_id),
                      KeyValue(key='law', value=self.law_name),
                      KeyValue(key='gains', value=self.gains_name),

@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint, MultiDOFJointTrajectory
 
+from umis_control.control.supervisor import Event, Mode
 from umis_control.model import DescriptionError, load_description
 from umis_control.model.payload import with_payload
 from umis_control.model.robot import RobotModel
@@ -131,21 +132,19 @@ class TrajectoryNode(Node):
                     self.setpoint = np.array(json.loads(values['hold_position']), dtype=float)
                 except ValueError:
                     pass
-            event = values.get('event', '')
-            if self.move is None:
+            kind, reason = values.get('event_kind', ''), values.get('event_reason', '')
+            if self.move is None or self.move[1] is None:
                 continue
-            goal_id = self.move[2]
-            if self.move[1] is None:
-                continue
-            if event == 'finished' and values.get('move_id') == str(self.move[1]):
+            goal_id, ours = self.move[2], values.get('move_id') == str(self.move[1])
+            if kind == Event.FINISHED and ours:
                 self.move = None
                 self.status('succeeded', DiagnosticStatus.OK, '', goal_id=goal_id)
-            elif event.startswith('stopped'):
+            elif kind == Event.STOPPED:
                 self.move = None
-                self.status('aborted', DiagnosticStatus.ERROR, values.get('reason', event), goal_id=goal_id)
-            elif event.startswith('aborted') and values.get('move_id') == str(self.move[1]):
+                self.status('aborted', DiagnosticStatus.ERROR, reason, goal_id=goal_id)
+            elif kind == Event.ABORTED and ours:
                 self.move = None               # outside its tolerances: the controller holds
-                self.status('aborted', DiagnosticStatus.ERROR, event[len('aborted: '):], goal_id=goal_id)
+                self.status('aborted', DiagnosticStatus.ERROR, reason, goal_id=goal_id)
 
     # --- goals ---------------------------------------------------------------------------
     def _start_state(self):
@@ -153,7 +152,7 @@ class TrajectoryNode(Node):
             raise GoalRejected('the graph is not running yet (no /clock or no controller state)')
         if self.move is not None:
             raise GoalRejected(f'a move is active (goal {self.move[2]}); wait for its end')
-        if self.controller_mode == 'stopped':
+        if self.controller_mode == Mode.STOPPED:
             raise GoalRejected('the controller has stopped after a fault; reset the boards first')
         return self.setpoint.copy()
 

@@ -2,12 +2,16 @@
 from .gains import (Gains, hand_tuned_gains, natural_frequency_gains, response_time_factor,
                     response_time_gains, response_time_pid_gains)
 from .laws import FRICTION_COMPENSATIONS, ComputedTorque, ControlLaw, IndependentPID
-from .supervisor import CycleResult, ReferenceSample, Supervisor
+from .supervisor import CycleResult, Event, Mode, ReferenceSample, Supervisor
 
 __all__ = ['Gains', 'hand_tuned_gains', 'natural_frequency_gains', 'response_time_gains',
            'response_time_pid_gains', 'response_time_factor', 'ControlLaw', 'ComputedTorque',
            'IndependentPID', 'FRICTION_COMPENSATIONS', 'Supervisor', 'ReferenceSample',
-           'CycleResult', 'build_law']
+           'CycleResult', 'build_law', 'LAWS', 'GAINS', 'Mode', 'Event']
+
+# the choices, named once: the controller node's parameters, the CLI and build_law use these
+LAWS = ('computed_torque', 'computed_torque_pid', 'independent_pid')
+GAINS = ('hand_tuned', 'natural_frequency', 'response_time')
 
 
 def build_law(model, law: str, gains: str, period: float, friction: str = 'coulomb',
@@ -37,13 +41,11 @@ def build_law(model, law: str, gains: str, period: float, friction: str = 'coulo
     elif gains == 'response_time':
         g = response_time_gains(c.response_time, dof)
     else:
-        raise ValueError(f"gains: expected 'hand_tuned', 'natural_frequency' or "
-                         f"'response_time', got {gains!r}")
+        raise ValueError(f'gains: expected one of {", ".join(GAINS)}, got {gains!r}')
     if law == 'computed_torque_pid':
         pid = response_time_pid_gains(c.pid_response_time, dof)
         g = Gains(g.kp, g.kv, pid.ki, g.method + '+integral')
     elif law != 'computed_torque':
-        raise ValueError(f"law: expected 'computed_torque', 'computed_torque_pid' or "
-                         f"'independent_pid', got {law!r}")
+        raise ValueError(f'law: expected one of {", ".join(LAWS)}, got {law!r}')
     return ComputedTorque(model, g, period, friction, friction_velocity,
                           integral_limit=c.integral_limit)

@@ -21,13 +21,39 @@ that drifts beyond the hold tolerance from where it started is reported ("drifti
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 from typing import Optional
 
 import numpy as np
 
 from .laws import ControlLaw, IndependentPID
 
-__all__ = ['ReferenceSample', 'CycleResult', 'Supervisor', 'Tolerances']
+__all__ = ['ReferenceSample', 'CycleResult', 'Supervisor', 'Tolerances', 'Mode', 'Event']
+
+
+class _Named(str, Enum):
+    """A choice that is also its name as a string (statuses, logs, comparisons)."""
+    def __str__(self):
+        return self.value
+
+    __format__ = str.__format__
+
+
+class Mode(_Named):
+    WAITING = 'waiting'        # no data yet
+    HOLDING = 'holding'
+    TRACKING = 'tracking'
+    SETTLING = 'settling'      # past the move's end, not yet within the goal tolerance
+    STOPPED = 'stopped'        # the board data went bad: holding where measured
+
+
+class Event(_Named):
+    STARTED = 'started'
+    FINISHED = 'finished'      # within its tolerances
+    STOPPED = 'stopped'        # a problem with the data (reason: which board, why)
+    ABORTED = 'aborted'        # outside its tolerances, or the stream late (reason: the figure)
+    RECOVERED = 'recovered'
+    DRIFTING = 'drifting'      # a hold drifting beyond its tolerance (reason: the figure)
 
 
 @dataclass(frozen=True)
@@ -76,15 +102,22 @@ class CycleResult:
     qd_desired: np.ndarray
     error: np.ndarray            # q_d - q
     error_rate: np.ndarray       # qd_d - qd
-    event: str = ''              # 'started', 'finished', 'stopped: <reason>', 'recovered'
+    event: str = ''              # the event in words: 'started', 'stopped: <reason>', ...
     move_id: str = ''
+    event_kind: Optional[Event] = None
+    event_reason: str = ''
+
+
+def _event(kind: Event, reason: str = '') -> tuple:
+    """(text, kind, reason) of an event."""
+    return (f'{kind.value}: {reason}' if reason else kind.value), kind, reason
 
 
 class Supervisor:
     def __init__(self, law: ControlLaw, gravity_torque=None, tolerances: Tolerances = Tolerances(),
                  tool_position=None):
         self.law = law
-        self.mode = 'waiting'
+        self.mode = Mode.WAITING
         self.hold_position: Optional[np.ndarray] = None
         self.move_id = ''
         self.stop_reason = ''
@@ -115,93 +148,92 @@ class Supervisor:
     def stop(self, reason: str) -> Optional[CycleResult]:
         """Stop without a cycle (no data will come: every board is gone). The result carries
         the event and the hold; None if already stopped."""
-        if self.mode == 'stopped' or self.hold_position is None:
+        if self.mode is Mode.STOPPED or self.hold_position is None:
             return None
-        self.mode, self.stop_reason = 'stopped', reason
+        self.mode, self.stop_reason = Mode.STOPPED, reason
         zero = np.zeros_like(self.hold_position)
-        return CycleResult(zero, self.mode, self.hold_position, zero, zero, zero,
-                           f'stopped: {reason}', self.move_id)
+        text, kind, why = _event(Event.STOPPED, reason)
+        return CycleResult(zero, self.mode, self.hold_position, zero, zero, zero, text,
+                           self.move_id, kind, why)
+
+    def _abort(self, q, reason: str) -> tuple:
+        """Drop the move (its remaining samples are ignored), hold where measured."""
+        self.hold_position = q.copy()
+        self.mode, self.aborted_move = Mode.HOLDING, self.move_id
+        self._start_hold(q)
+        return _event(Event.ABORTED, reason)
 
     def cycle(self, t: float, q, qd, reference: Optional[ReferenceSample] = None,
               problem: str = '') -> CycleResult:
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
-        event = ''
-        if self.mode == 'waiting':            # first data: hold where the arm is
+        event = ('', None, '')
+        if self.mode is Mode.WAITING:         # first data: hold where the arm is
             self.hold_position = q.copy()
             self.law.reset()
             if isinstance(self.law, IndependentPID) and self._gravity is not None:
                 self.law.preload(self._gravity(q))
-            self.mode = 'holding'
+            self.mode = Mode.HOLDING
             self._start_hold(q)
         if problem:
-            if self.mode != 'stopped':
-                event = f'stopped: {problem}'
-                if self.mode == 'tracking':
+            if self.mode is not Mode.STOPPED:
+                event = _event(Event.STOPPED, problem)
+                if self.mode is Mode.TRACKING:
                     self.hold_position = q.copy()
-                self.mode, self.stop_reason = 'stopped', problem
+                self.mode, self.stop_reason = Mode.STOPPED, problem
             reference = None
-        elif self.mode == 'stopped':
-            self.mode, self.stop_reason, event = 'holding', '', 'recovered'
+        elif self.mode is Mode.STOPPED:
+            self.mode, self.stop_reason, event = Mode.HOLDING, '', _event(Event.RECOVERED)
             self._start_hold(q)
         zero = np.zeros_like(q)
         if reference is not None and reference.move_id and reference.move_id == self.aborted_move:
             reference = None                   # the rest of an aborted move's stream
         tol = self.tolerances
-        if reference is not None and self.mode in ('holding', 'tracking', 'settling'):
-            if self.mode != 'tracking' or reference.move_id != self.move_id:
-                event = 'started'
-            self.mode, self.move_id = 'tracking', reference.move_id
+        if reference is not None and self.mode in (Mode.HOLDING, Mode.TRACKING, Mode.SETTLING):
+            if self.mode is not Mode.TRACKING or reference.move_id != self.move_id:
+                event = _event(Event.STARTED)
+            self.mode, self.move_id = Mode.TRACKING, reference.move_id
             self._last_sample, self.missed_samples = reference, 0
             q_d, qd_d, qdd_d = reference.q, reference.qd, reference.qdd
             violation = self._path_violation(q, np.asarray(q_d, dtype=float))
             if violation:
-                self.hold_position = q.copy()
-                self.mode, self.aborted_move = 'holding', self.move_id
-                event = f'aborted: tolerance: {violation}'
-                self._start_hold(q)
+                event = self._abort(q, f'tolerance: {violation}')
                 q_d, qd_d, qdd_d = self.hold_position, zero, zero
             elif reference.time >= reference.end_time - 1e-9:
                 self.hold_position = np.array(reference.q, dtype=float)
                 if _beyond(self.hold_position - q, tol.goal, 'goal error'):
-                    self.mode, self._settle_deadline = 'settling', t + tol.goal_time
+                    self.mode, self._settle_deadline = Mode.SETTLING, t + tol.goal_time
                 else:
-                    self.mode, event = 'holding', 'finished'
+                    self.mode, event = Mode.HOLDING, _event(Event.FINISHED)
                     self._start_hold(q)
-        elif (self.mode == 'tracking' and self._last_sample is not None
+        elif (self.mode is Mode.TRACKING and self._last_sample is not None
               and t < self._last_sample.end_time - 1e-9):
             # a sample is late (real time: the stream runs behind): track the last one a few
             # cycles, then stop; a move never 'finishes' before its end
             self.missed_samples += 1
-            last = self._last_sample
             if self.missed_samples > self.max_missed:
-                self.hold_position = q.copy()
-                self.mode, self.aborted_move = 'holding', self.move_id
-                event = (f'aborted: reference stream late: no sample for {self.missed_samples} '
-                         f'cycles (t = {t:.4f} s)')
-                self._start_hold(q)
+                event = self._abort(q, f'reference stream late: no sample for {self.missed_samples} '
+                                       f'cycles (t = {t:.4f} s)')
                 q_d, qd_d, qdd_d = self.hold_position, zero, zero
             else:
-                q_d, qd_d, qdd_d = last.q, zero, zero
+                q_d, qd_d, qdd_d = self._last_sample.q, zero, zero
         else:
-            if self.mode == 'tracking':        # the stream's last sample has passed
-                self.mode, event = 'holding', 'finished'
+            if self.mode is Mode.TRACKING:     # the stream's last sample has passed
+                self.mode, event = Mode.HOLDING, _event(Event.FINISHED)
                 self._start_hold(q)
-            elif self.mode == 'settling':
+            elif self.mode is Mode.SETTLING:
                 miss = _beyond(self.hold_position - q, tol.goal, 'goal error')
                 if not miss:
-                    self.mode, event = 'holding', 'finished'
+                    self.mode, event = Mode.HOLDING, _event(Event.FINISHED)
                     self._start_hold(q)
                 elif t >= self._settle_deadline - 1e-9:
-                    self.mode, self.aborted_move = 'holding', self.move_id
-                    self.hold_position = q.copy()
-                    event = f'aborted: tolerance: {miss} {tol.goal_time:g} s after the end'
-                    self._start_hold(q)
-            elif self.mode == 'holding' and not event and self._hold_anchor is not None:
+                    event = self._abort(q, f'tolerance: {miss} {tol.goal_time:g} s after the end')
+            elif self.mode is Mode.HOLDING and not event[0] and self._hold_anchor is not None:
                 drift = _beyond(q - self._hold_anchor, tol.hold, 'drifted')
                 if drift and not self._drifting:
-                    event = f'drifting: {drift} from where the hold began'
+                    event = _event(Event.DRIFTING, f'{drift} from where the hold began')
                 self._drifting = bool(drift)
             q_d, qd_d, qdd_d = self.hold_position, zero, zero
         effort = self.law.torque(q, qd, q_d, qd_d, qdd_d)
+        text, kind, why = event
         return CycleResult(effort, self.mode, np.asarray(q_d), np.asarray(qd_d), q_d - q,
-                           qd_d - qd, event, self.move_id)
+                           qd_d - qd, text, self.move_id, kind, why)
