@@ -65,7 +65,7 @@ class Graph:
         if self.options.mode == 'realtime':
             self._raise_priority([n.name for n in specs if n.realtime_class])
 
-    def _raise_priority(self, names, priority: int = 0):
+    def _raise_priority(self, names):
         """Real time: the control loop's processes before everything else on the machine (the
         real stack runs them on a real-time kernel); needs the right to lower nice values."""
         for name in names:
@@ -74,7 +74,7 @@ class Graph:
                 continue
             try:               # every thread (the DDS threads too; later ones inherit it)
                 for tid in [p.pid] + [int(t) for t in os.listdir(f'/proc/{p.pid}/task') if int(t) != p.pid]:
-                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(priority or REALTIME_PRIORITY))
+                    os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(REALTIME_PRIORITY))
                 continue
             except (OSError, AttributeError):
                 pass

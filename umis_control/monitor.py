@@ -121,15 +121,16 @@ class Monitor:
             self.last_measured_time = t * 1e-9
         if kind == 'true':
             self.last_true = (t * 1e-9, np.array(msg.position))
+        if self.recording:
+            self.data[kind][t] = self._value(kind, fields)
+        else:                 # the last few, for a goal sent after they came (a gated start)
+            self._recent[kind].append((t, fields))
+
+    def _value(self, kind, fields):
         if kind == 'tool':
             p = fields[0]
-            value = self.topics.pose_to_matrix(p.position, p.orientation)
-        else:
-            value = [np.array(f) for f in fields]
-        if self.recording:
-            self.data[kind][t] = value
-        else:                 # the last few, for a goal sent after they came (a gated start)
-            self._recent[kind].append((t, value))
+            return self.topics.pose_to_matrix(p.position, p.orientation)
+        return [np.array(f) for f in fields]
 
     def _on_clock(self, msg):
         self.last_measured_time = self.topics.stamp_to_ns(msg.clock) * 1e-9
@@ -268,7 +269,7 @@ class Monitor:
                  timeout: float = 120.0, during=None) -> MoveRecord:
         """Send a goal, record until it ends (+ ``settle`` s of sim time), return the record."""
         for k in self.data:                  # a gated move may start at an instant already seen
-            self.data[k] = dict(self._recent[k])
+            self.data[k] = {t: self._value(k, f) for t, f in self._recent[k]}
             self._recent[k].clear()
         first_status = len(self.statuses)
         first_event = len(self.controller_events)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from dataclasses import replace
 
@@ -24,11 +23,6 @@ from umis_control.model import load_description
 from umis_control.model.robot import RobotModel
 
 __all__ = ['run_move', 'demo']
-
-
-def announce(message: str):
-    """Progress for the user: stderr, so that --json output stays clean."""
-    print(message, file=sys.stderr, flush=True)
 
 
 def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float = 0.5,

@@ -102,8 +102,9 @@ class TrajectoryNode(Node):
 
     # --- liveness of the peers (the middleware's graph, a wall-clock check) -------------
     def check_peers(self):
-        peers = {'controller': topics.EFFORT_COMMAND, 'plant': topics.CLOCK}
-        for name, topic in peers.items():
+        peers = {'controller': (topics.EFFORT_COMMAND, 'the boards brake on their watchdog'),
+                 'plant': (topics.CLOCK, 'sim time stopped')}
+        for name, (topic, consequence) in peers.items():
             if self.count_publishers(topic) > 0:
                 self.peers_seen.add(name)
                 continue
@@ -111,9 +112,7 @@ class TrajectoryNode(Node):
                 continue
             self.peers_seen.discard(name)
             when = f' at t = {self.now_ns * 1e-9:.4f} s' if self.now_ns is not None else ''
-            reason = (f'the {name} left the graph (process ended){when}'
-                      + ('; the boards brake on their watchdog' if name == 'controller' else
-                         '; sim time stopped' if name == 'plant' else ''))
+            reason = f'the {name} left the graph (process ended){when}; {consequence}'
             self.get_logger().error(reason)
             if self.move is not None:
                 goal_id = self.move[2]

@@ -25,13 +25,10 @@ from std_msgs.msg import Float64MultiArray
 
 from umis_control.model import load_description, DescriptionError
 from umis_msgs_py import topics
-from umis_msgs_py.liveness import use_liveness_profile
+from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare
-from umis_msgs_py.liveness import CHECK_PERIOD, freeze_startup_objects
 from umis_sim.lockstep import DriveCollector, integrate_cycle, recorder_due
 from umis_sim.plant import Plant, PlantOptions
-
-
 
 
 class PlantNode(Node):
