@@ -67,3 +67,13 @@ def test_encoder_check_passes_real_motion_and_repairs_a_glitch():
     for _ in range(3):                       # a failing encoder, not a glitch
         check.filter(glitched + 1.0, vmax)
     assert check.failing() == [1, 2] and check.rejected.tolist() == [3, 4]
+
+
+def test_encoder_check_allows_the_motion_of_a_skipped_instant():
+    """Real time can skip an instant: the step allowed grows with the time since the last sample."""
+    vmax = np.full(1, 0.7)
+    check = EncoderCheck(vmax, 0.0025, [4.8e-5])
+    check.filter([0.0], [0.7])
+    step = 3 * 0.7 * 0.0025 * 1.5                # more than one period allows, less than three
+    assert check.filter([step], [0.7], dt=0.0075)[2] == []
+    assert check.filter([2 * step], [0.7])[2] == [1]    # the same step in one period: implausible

@@ -225,7 +225,8 @@ class ControllerCycle:
                     stale.append(f'joint_board_{axis} data {age:.4f} s old (max {self.max_data_age:g} s)')
             else:
                 return []                # never heard of this board: nothing to control yet
-        q, qd, implausible = self.encoder_check.filter(q, qd)
+        dt = (t - self.last_cycle_ns) * 1e-9 if self.last_cycle_ns >= 0 else None
+        q, qd, implausible = self.encoder_check.filter(q, qd, dt)
         if implausible:
             self.notes.append(('warn', f't = {t * 1e-9:.4f} s: implausible sample from '
                                        f'{", ".join(f"joint_board_{a}" for a in implausible)} '

@@ -18,22 +18,28 @@ class EncoderCheck:
                  margin_counts: int = 20, max_implausible: int = 3):
         self.vmax = np.asarray(velocity_limits, dtype=float)
         self.period = float(period)
-        self.step_limit = factor * self.vmax * self.period + margin_counts * np.asarray(resolution, float)
+        self.factor = factor
+        self.margin = margin_counts * np.asarray(resolution, float)
+        self.step_limit = factor * self.vmax * self.period + self.margin
         self.rate_limit = factor * self.vmax
         self.max_implausible = max_implausible
         self._last = None               # (q, qd) of the last good (or repaired) sample
         self.run = np.zeros_like(self.vmax, dtype=int)
         self.rejected = np.zeros_like(self.vmax, dtype=int)
 
-    def filter(self, q, qd):
-        """(q, qd) to use, and the axes (1-based) whose sample was implausible this cycle."""
+    def filter(self, q, qd, dt=None):
+        """(q, qd) to use, and the axes (1-based) whose sample was implausible this cycle.
+        ``dt`` (s): time since the last sample, when it is not one period (real time can skip
+        an instant); the step the arm may make grows with it."""
         q = np.array(q, dtype=float)
         qd = np.array(qd, dtype=float)
         bad = np.abs(qd) > self.rate_limit
         if self._last is not None:
             q_prev, qd_prev = self._last
-            bad |= np.abs(q - q_prev) > self.step_limit
-            q = np.where(bad, q_prev + qd_prev * self.period, q)
+            span = self.period if dt is None else max(dt, self.period)
+            limit = self.step_limit if dt is None else self.factor * self.vmax * span + self.margin
+            bad |= np.abs(q - q_prev) > limit
+            q = np.where(bad, q_prev + qd_prev * span, q)
             qd = np.where(bad, qd_prev, qd)
         else:
             qd = np.where(bad, 0.0, qd)
