@@ -1,0 +1,74 @@
+"""Parameter schemas: validated once, the bad value named; the descriptor carries the ranges."""
+import os
+import random
+
+import pytest
+
+from umis_msgs_py.parameters import MODES, Parameter, ParameterError, ParameterSchema
+
+SCHEMA = ParameterSchema(
+    Parameter('mode', 'lockstep', 'lockstep or real time', choices=MODES),
+    Parameter('rate', 0.5, 'a probability', low=0.0, high=1.0),
+    Parameter('latency', 1, 'cycles', low=0, high=1),
+    Parameter('timeout', 0.01, 's', low=0.0),
+    Parameter('axes', [0], 'axes', check=lambda v: None if all(a >= 0 for a in v) else f'negative axis in {v}'))
+
+
+def test_defaults_validate():
+    p = SCHEMA.validate({})
+    assert (p.mode, p.rate, p.latency, p.timeout, p.axes) == ('lockstep', 0.5, 1, 0.01, [0])
+
+
+@pytest.mark.parametrize('name, value, words', [
+    ('mode', 'fast', 'parameter mode: expected one of lockstep, realtime'),
+    ('rate', 1.5, 'parameter rate: must be <= 1.0'),
+    ('latency', -1, 'parameter latency: must be >= 0'),
+    ('timeout', float('nan'), 'parameter timeout: got NaN'),
+    ('axes', [1, -2], 'parameter axes: negative axis'),
+])
+def test_bad_value_names_the_parameter(name, value, words):
+    with pytest.raises(ParameterError, match=words.replace('[', r'\[')):
+        SCHEMA.validate({name: value})
+
+
+def test_unknown_and_duplicate_names():
+    with pytest.raises(ParameterError, match='unknown parameter'):
+        SCHEMA.validate({'rat': 0.1})
+    with pytest.raises(ValueError, match='declared twice'):
+        ParameterSchema(Parameter('a', 1, ''), Parameter('a', 2, ''))
+
+
+def test_constraints_in_words():
+    assert SCHEMA['mode'].constraints() == 'one of lockstep, realtime'
+    assert SCHEMA['rate'].constraints() == '0.0..1.0'
+    assert SCHEMA['timeout'].constraints() == '>= 0.0'
+
+
+@pytest.mark.graph
+def test_declared_on_a_node_with_ranges_and_refused_at_start():
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter as RosParameter
+    from umis_msgs_py.params import StartupError, declare_schema
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    context = Context()
+    rclpy.init(context=context, domain_id=random.Random(os.getpid()).randint(30, 99))
+    try:
+        node = Node('schema_test', context=context, start_parameter_services=False)
+        p = declare_schema(node, SCHEMA, latency=0)
+        assert p.latency == 0 and p.mode == 'lockstep'
+        d = node.describe_parameter('rate')
+        assert d.read_only and d.floating_point_range[0].to_value == 1.0
+        assert node.describe_parameter('mode').additional_constraints == 'one of lockstep, realtime'
+        node.destroy_node()
+        for override, words in ((RosParameter('rate', value=2.0), 'parameter rate: expected 0.0..1.0, got 2.0'),
+                                (RosParameter('mode', value='x'), 'parameter mode: expected one of'),
+                                (RosParameter('rate', value='x'), 'parameter rate: expected a float')):
+            node = Node('schema_test', context=context, start_parameter_services=False,
+                        parameter_overrides=[override])
+            with pytest.raises(StartupError, match=words):
+                declare_schema(node, SCHEMA)
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
