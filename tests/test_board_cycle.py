@@ -95,3 +95,86 @@ def test_latency_zero_waits_for_the_answer_to_its_own_report():
     assert bc.command(T, 4.0).efforts == (4.0,) * 5
     with pytest.raises(ValueError, match='command_latency_cycles'):
         _cycle(command_latency=2)
+
+
+# --- the node's start-up, services and diagnostics, in the core ---------------------------
+from umis_control.model import load_description          # noqa: E402
+from umis_msgs_py.parameters import ParameterError       # noqa: E402
+from umis_sim.board_bus import BusSegment                # noqa: E402
+from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle   # noqa: E402
+
+
+def _built(**values):
+    return build_board_cycle(BOARD_PARAMETERS.validate(values), load_description())
+
+
+def test_built_from_parameters_with_the_description_limits():
+    d = load_description()
+    bc = _built(axis=2, reject_factor=1.5, command_latency_cycles=0)
+    j = d.joints[1]
+    cfg = bc.board.config
+    assert (cfg.joint_name, cfg.effort_limit, cfg.has_brake) == (j.name, j.limits.effort, j.drive.brake)
+    assert cfg.reject_above == pytest.approx(1.5 * j.limits.effort_peak)
+    assert bc.latency == 0 and bc.lockstep
+
+
+def test_bad_parameters_are_refused_naming_them():
+    with pytest.raises(ValueError, match='parameter axis: must be 1..6, got 7'):
+        _built(axis=7)
+    for values, words in (({'command_latency_cycles': 2}, 'command_latency_cycles: must be <= 1'),
+                          ({'inject_drop_rate': 1.5}, 'inject_drop_rate: must be <= 1.0'),
+                          ({'mode': 'fast'}, 'mode: expected one of lockstep, realtime'),
+                          ({'watchdog_timeout': 0.0}, 'watchdog_timeout: must be > 0')):
+        with pytest.raises(ParameterError, match=words):
+            BOARD_PARAMETERS.validate(dict(values, axis=1))
+
+
+def test_injection_applies_only_to_the_listed_axes():
+    assert _built(axis=3, inject_drop_rate=0.5, inject_axes=[3]).link.faults.drop_rate == 0.5
+    assert _built(axis=2, inject_drop_rate=0.5, inject_axes=[3]).link.faults.drop_rate == 0.0
+    assert _built(axis=2, inject_drop_rate=0.5).link.faults.drop_rate == 0.5     # [0]: all
+
+
+def test_a_command_without_this_joint_is_rejected_by_name_but_answers():
+    bc = _cycle()
+    _frame(bc, 0)
+    drive = bc.command_for(0.0, ['joint_1', 'joint_2'], [1.0, 2.0])
+    assert drive is not None and drive.cycle == 0            # the instant is answered
+    assert bc.rejections and "no effort for this joint" in bc.rejections[0]
+    assert bc.board.rejected_commands == 1
+    bc.rejections.clear()
+    _, drive, _ = _frame(bc, 1)
+    drive = bc.command_for(0.0, ['joint_3', 'joint_4'], [9.0, 4.0]) or drive
+    assert not bc.rejections
+
+
+def test_status_on_a_change_once_a_second_and_after_the_services():
+    bc = _cycle()
+    _frame(bc, 0)
+    drive = bc.command(0.0, 5.0)
+    assert bc.status_after(drive) == 'enabled'               # disabled -> enabled
+    assert bc.status_after(drive) == 'enabled'               # cycle 0: the once-a-second line
+    _, drive, _ = _frame(bc, 1)
+    assert bc.status_after(drive) is None
+    reason = bc.inject_fault()
+    assert 'injected fault' in reason and bc.board.state is BoardState.FAULT
+    assert bc.status_after(drive) is None                     # the service already said it
+    assert dict(bc.diagnostic_values())['fault_reason'] == reason
+    assert bc.reset() == (True, 'joint_4: fault cleared')
+    assert bc.reset()[0] is False
+
+
+def test_bus_segment_merges_reports_and_drives_of_one_cycle():
+    seg = BusSegment(2)
+    seg.begin_frame()
+    seg.report(2, 0.2, 0.0, 1.0)
+    assert seg.drive(2, 5, [0.0, 2.0]) is None               # inside the frame: waits
+    seg.report(1, 0.1, 0.0, 0.5)
+    assert seg.drive(1, 4, [1.0, 1.0]) is None
+    reports, drive = seg.end_frame()
+    assert reports == [(0.1, 0.0, 0.5), (0.2, 0.0, 1.0)]
+    assert drive is None                                      # cycles 4 and 5: not one cycle
+    assert seg.drive(1, 5, [0.0, 1.5]) == (5, [0.0, 1.5, 0.0, 2.0])   # axis order
+    seg.begin_frame()
+    seg.report(1, 0.1, 0.0, 0.5)
+    assert seg.end_frame() == (None, None)                    # a board missing: nothing out

@@ -13,17 +13,28 @@ def spin_node(factory, label: str, on_exit=None, args=None) -> int:
     and returns 2; Ctrl-C and external shutdown end it cleanly (0). ``on_exit(node)`` runs
     before the node is destroyed.
     """
+    if on_exit is None:
+        return spin_nodes(lambda: [factory()], label, args=args)
+    return spin_nodes(lambda: [factory()], label, args=args,
+                      on_exit=lambda nodes: on_exit(nodes[0]))
+
+
+def spin_nodes(factory, label: str, on_exit=None, args=None) -> int:
+    """As :func:`spin_node`, for the nodes of one process: ``factory()`` returns them (a
+    list; if it raises, the nodes it made are not reachable: it must clean up itself or
+    append to the list it returns), all on one executor."""
     from .liveness import freeze_startup_objects, use_liveness_profile
     use_liveness_profile()            # before the participant exists
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental.events_executor import EventsExecutor
     rclpy.init(args=args)
-    node = None
+    nodes = []
     try:
-        node = factory()
+        nodes = factory()
         executor = EventsExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         freeze_startup_objects()
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)   # never without a timeout (rclpy 7.1.6 bug)
@@ -33,9 +44,9 @@ def spin_node(factory, label: str, on_exit=None, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            if on_exit is not None:
-                on_exit(node)
+        if nodes and on_exit is not None:
+            on_exit(nodes)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -57,6 +57,16 @@ class BoardConfig:
         if self.counts_per_rev <= 0:
             raise ValueError(f'{self.joint_name}: counts_per_rev must be positive')
 
+    @classmethod
+    def for_joint(cls, joint, *, reject_factor: float = 2.0, **settings) -> 'BoardConfig':
+        """The board of one joint of the description: its torque limits (table XI.1), its
+        encoder and brake; a command beyond ``reject_factor`` x the reducer's peak torque is
+        invalid. ``settings``: the other fields (periods_per_cycle, watchdog_timeout, ...)."""
+        return cls(joint_name=joint.name, effort_limit=joint.limits.effort,
+                   reject_above=reject_factor * joint.limits.effort_peak,
+                   counts_per_rev=joint.drive.encoder_counts_per_rev,
+                   has_brake=joint.drive.brake, **settings)
+
     @property
     def resolution(self) -> float:
         """One encoder count (rad)."""

@@ -19,10 +19,71 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import List, Optional
 
-from .board import BoardReport, BoardState, JointBoard
+from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
+
+from .board import BoardConfig, BoardReport, BoardState, JointBoard
 from .injection import FaultyLink, LinkFaults
 
-__all__ = ['BoardCycle', 'Drive', 'CONTROLLER_GONE']
+__all__ = ['BoardCycle', 'Drive', 'CONTROLLER_GONE', 'BOARD_PARAMETERS', 'build_board_cycle']
+
+
+def _positive(value):
+    return None if value > 0 else f'must be > 0, got {value!r}'
+
+
+# the joint board node's parameters (umis_sim.joint_board_node), validated once at start-up
+BOARD_PARAMETERS = ParameterSchema(
+    Parameter('axis', 0, 'axis number, 1..dof', low=0),
+    Parameter('config', '', 'robot description YAML (empty: the shipped UMIS file)'),
+    Parameter('mode', 'lockstep', "'lockstep' or 'realtime'", choices=MODES),
+    Parameter('watchdog_timeout', 0.010, 'sim seconds without a valid command before the board '
+              'stops driving', check=_positive),
+    Parameter('phase_offset', 0, 'servo periods this board lags the bus (0: synchronised)', low=0),
+    Parameter('ideal_sensing', False, 'report the true position and velocity'),
+    Parameter('reject_factor', 2.0, 'a command beyond reject_factor x the reducer peak torque '
+              'is invalid', low=1.0),
+    Parameter('periods_per_cycle', 5, 'servo periods per controller cycle', low=1),
+    Parameter('command_latency_cycles', 1, 'lockstep: the drive of cycle k uses the command '
+              'answering the report of cycle k - latency (1: as an EtherCAT frame, the '
+              'controller overlaps the plant; 0: none)', low=0, high=1),
+    Parameter('wait_for_controller', False, 'lockstep: wait for the command of every cycle even '
+              'before a controller is discovered (a graph with a controller: its first cycles '
+              'must not run unpowered and braked)'),
+    Parameter('inject_drop_rate', 0.0, 'fault injection: probability that a command is lost on '
+              'the bus', low=0.0, high=1.0),
+    Parameter('inject_duplicate_rate', 0.0, 'fault injection: probability that a command '
+              'arrives twice', low=0.0, high=1.0),
+    Parameter('inject_delay_cycles', 0, 'fault injection: commands reach the board this many '
+              'cycles late', low=0, high=100),
+    Parameter('inject_seed', 0, 'fault injection: seed of the drops and duplicates'),
+    Parameter('inject_glitch_time', -1.0, 'fault injection: sim s of one encoder glitch (< 0: none)'),
+    Parameter('inject_glitch_counts', 0, 'fault injection: the glitch, in encoder counts'),
+    Parameter('inject_from', 0.0, 'fault injection: sim s from which commands are dropped, '
+              'repeated or delayed', low=0.0),
+    Parameter('inject_axes', [0], 'fault injection: the axes it applies to ([0]: all)'),
+)
+
+
+def build_board_cycle(p, description) -> 'BoardCycle':
+    """One board and its side of the bus from validated parameters ``p`` (of
+    :data:`BOARD_PARAMETERS`) and the robot description. A bad combination raises ValueError
+    naming the parameter."""
+    if not 1 <= p.axis <= description.dof:
+        raise ValueError(f'parameter axis: must be 1..{description.dof}, got {p.axis}')
+    injected = list(p.inject_axes) == [0] or p.axis in p.inject_axes
+    faults = LinkFaults(p.inject_drop_rate if injected else 0.0,
+                        p.inject_duplicate_rate if injected else 0.0,
+                        p.inject_delay_cycles if injected else 0, p.inject_seed,
+                        p.inject_glitch_time, p.inject_glitch_counts if injected else 0,
+                        p.inject_from)
+    board = JointBoard(BoardConfig.for_joint(
+        description.joints[p.axis - 1], reject_factor=p.reject_factor,
+        periods_per_cycle=p.periods_per_cycle, watchdog_timeout=p.watchdog_timeout,
+        phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing))
+    return BoardCycle(board, p.axis, lockstep=p.mode == 'lockstep',
+                      command_latency=p.command_latency_cycles,
+                      wait_for_controller=p.wait_for_controller,
+                      link=FaultyLink(faults, p.axis))
 
 CONTROLLER_GONE = 'the controller left the graph'
 
@@ -63,6 +124,8 @@ class BoardCycle:
         self.last_command_stamp = -1.0
         self.ignored_repeats = 0
         self.rejections: List[str] = []    # why values were refused, for the node's log
+        self.published_state = board.state          # the state the diagnostics last said
+        self.status_every = int(round(1.0 / self.cycle_period))     # cycles: 1 s
 
     # --- the plant's side ----------------------------------------------------------------
     def frame(self, cycle: int, t: float, positions, velocities):
@@ -114,6 +177,21 @@ class BoardCycle:
             return self.finish()
         return None
 
+    def command_for(self, stamp: float, names, efforts) -> Optional[Drive]:
+        """A command message (joint names, efforts) stamped with the report instant it answers:
+        this joint's effort by name; a message without it is rejected (named) but still
+        answers the instant (:meth:`command`)."""
+        name = self.board.config.joint_name
+        try:
+            effort = efforts[list(names).index(name)]
+        except (ValueError, IndexError):
+            effort = None
+            reason = (f'{name}: command names {list(names)} with {len(efforts)} efforts: '
+                      'no effort for this joint')
+            self.board.reject(reason)
+            self.rejections.append(reason)
+        return self.command(stamp, effort)
+
     def controller_presence(self, present: bool) -> Optional[Drive]:
         """The middleware's answer (a liveness check, not a timeout). Returns the drive of a
         waiting cycle that nobody will answer any more."""
@@ -128,3 +206,44 @@ class BoardCycle:
         if self.pending and self.controller_seen:
             return self.finish()
         return None
+
+    # --- what the board tells the operator (diagnostics, services) -------------------------
+    def status_after(self, drive: Drive) -> Optional[str]:
+        """After a fresh drive: the diagnostic message to publish when the board's state has
+        changed (the fault's reason, or the new state) or once a second; else None."""
+        b = self.board
+        if b.state is not self.published_state:
+            self.published_state = b.state
+            return b.fault_reason or b.state.value
+        if drive.cycle % self.status_every == 0:
+            return b.state.value
+        return None
+
+    def reset(self) -> tuple:
+        """The reset service: (success, message)."""
+        name = self.board.config.joint_name
+        if not self.board.reset():
+            return False, f'{name}: not in fault ({self.board.state.value})'
+        self.published_state = self.board.state
+        return True, f'{name}: fault cleared'
+
+    def inject_fault(self) -> str:
+        """The fault drill service: the board faults as a real drive would; the reason."""
+        self.board.inject_fault(f'{self.board.config.joint_name}: injected fault (drive fault drill)')
+        self.published_state = self.board.state
+        return self.board.fault_reason
+
+    def diagnostic_values(self) -> list:
+        """(key, value) pairs of the board's diagnostic status."""
+        b, link = self.board, self.link
+        values = [('state', b.state.value), ('fault_reason', b.fault_reason),
+                  ('rejected_commands', str(b.rejected_commands)),
+                  ('last_rejection', b.last_rejection),
+                  ('ignored_repeats', str(self.ignored_repeats)),
+                  ('stale_cycles', str(b.stale_cycles)),
+                  ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}')]
+        if link.faults.active:
+            values += [('injected_drops', str(link.dropped)),
+                       ('injected_duplicates', str(link.duplicated)),
+                       ('injected_glitches', str(link.glitches))]
+        return values

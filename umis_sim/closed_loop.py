@@ -46,11 +46,9 @@ def make_boards(description: RobotDescription, periods_per_cycle=5, ideal_sensin
                 phase_offsets=None, watchdog_timeout=0.010, reject_factor=2.0):
     boards = []
     for i, j in enumerate(description.joints):
-        boards.append(JointBoard(BoardConfig(
-            joint_name=j.name, effort_limit=j.limits.effort,
-            reject_above=reject_factor * j.limits.effort_peak,
-            counts_per_rev=j.drive.encoder_counts_per_rev, has_brake=j.drive.brake,
-            periods_per_cycle=periods_per_cycle, watchdog_timeout=watchdog_timeout,
+        boards.append(JointBoard(BoardConfig.for_joint(
+            j, reject_factor=reject_factor, periods_per_cycle=periods_per_cycle,
+            watchdog_timeout=watchdog_timeout,
             phase_offset=(phase_offsets[i] if phase_offsets else 0), ideal_sensing=ideal_sensing)))
     return boards
 

@@ -1,0 +1,62 @@
+"""The boards of one process as one EtherCAT segment: the ROS shell of umis_sim.board_bus."""
+from __future__ import annotations
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from umis_msgs_py import topics
+from umis_sim.board_bus import BusSegment
+
+__all__ = ['BoardBus']
+
+
+class BoardBus(Node):
+    """The boards of one process as one EtherCAT segment (node ``/umis/joint_boards``): the
+    combined topics (:data:`topics.BOARDS_STATE`, :data:`topics.BOARDS_DRIVE`) of
+    :class:`umis_sim.board_bus.BusSegment`."""
+
+    def __init__(self, joint_names, periods: int, **kwargs):
+        super().__init__('joint_boards', namespace='/umis', **kwargs)
+        self.boards = []
+        dof = len(joint_names)
+        self.segment = BusSegment(dof)
+        self.state_msg = JointState(name=list(joint_names))
+        self.drive_msg = Float64MultiArray()
+        self.drive_msg.layout.dim = [
+            MultiArrayDimension(label='axes', size=dof, stride=dof * (periods + 1)),
+            MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
+        self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
+        self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
+        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+
+    def on_frame(self, msg):
+        self.segment.begin_frame()
+        try:
+            for b in self.boards:
+                b.on_frame(msg)
+        finally:
+            reports, drive = self.segment.end_frame()
+        if reports is not None:
+            self.state_msg.header.stamp = msg.header.stamp
+            self.state_msg.position = [x[0] for x in reports]
+            self.state_msg.velocity = [x[1] for x in reports]
+            self.state_msg.effort = [x[2] for x in reports]
+            self.pub_state.publish(self.state_msg)
+        self._publish_drive(drive)
+
+    def on_command(self, msg):
+        for b in self.boards:
+            b.on_command(msg)
+
+    def report(self, axis, position, velocity, effort):
+        self.segment.report(axis, position, velocity, effort)
+
+    def drive(self, axis, cycle, data):
+        self._publish_drive(self.segment.drive(axis, cycle, data))
+
+    def _publish_drive(self, drive):
+        if drive is not None:
+            self.drive_msg.layout.data_offset, self.drive_msg.data = drive
+            self.pub_drive.publish(self.drive_msg)
