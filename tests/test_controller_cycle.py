@@ -102,3 +102,44 @@ def test_real_time_does_not_wait_for_the_stream(model):
     core.take_reference(0, None)
     core.take_reports(0, _all())
     assert [o.t_ns for o in core.take_reports(P, _all())] == [P]
+
+
+# --- the node's start-up and status report, in the core --------------------------------
+from umis_control.control.controller_setup import (CONTROLLER_PARAMETERS, build_controller,  # noqa: E402
+                                                   status_report)
+from umis_control.model import load_description                                          # noqa: E402
+from umis_msgs_py.parameters import ParameterError                                       # noqa: E402
+
+
+def test_controller_built_from_parameters_runs_and_reports():
+    d = load_description()
+    c = build_controller(CONTROLLER_PARAMETERS.validate({'gains': 'natural_frequency',
+                                                         'payload_mass': 3.0}), d)
+    assert c.status_every == 400 and 'natural_frequency gains' in c.summary
+    assert c.model.description is not d                     # the payload is in the law's model
+    out = c.cycle.take_reports(0, _all())
+    level, message, values, log = status_report(c.cycle, out[0].result, 'computed_torque', 'natural_frequency')
+    values = dict(values)
+    assert (level, message, log) == ('ok', 'holding', None)
+    assert values['mode'] == 'holding' and values['law'] == 'computed_torque'
+    assert np.allclose(eval(values['hold_position']), Q)
+
+
+def test_bad_controller_parameters_fail_at_start_naming_them():
+    for values, words in (({'law': 'lqr'}, 'parameter law: expected one of computed_torque'),
+                          ({'gains': 'fast'}, 'parameter gains: expected one of hand_tuned'),
+                          ({'friction_compensation': 'viscous'}, 'parameter friction_compensation'),
+                          ({'max_data_age': -1.0}, 'parameter max_data_age: must be >= 0.0')):
+        with pytest.raises(ParameterError, match=words):
+            CONTROLLER_PARAMETERS.validate(values)
+
+
+def test_a_stop_is_reported_as_an_error_with_its_reason(core):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    core.set_board_fault(3, 'joint_3: watchdog')
+    core.take_reference(P, None)
+    out = core.take_reports(P, _all())
+    level, message, values, log = status_report(core, out[-1].result, 'computed_torque', 'hand_tuned')
+    assert level == 'error' and log[0] == 'error' and 'joint_3: watchdog' in log[1]
+    assert dict(values)['event_kind'] == 'stopped'

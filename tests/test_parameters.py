@@ -72,3 +72,14 @@ def test_declared_on_a_node_with_ranges_and_refused_at_start():
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+
+
+def test_log_levels_and_throttling_can_alternate_through_one_helper():
+    """rclpy refuses a call site whose severity or filter changes: the shells' log helper
+    gives each (level, throttled) its own (a controller died on this mid-move)."""
+    from rclpy.logging import get_logger
+    from umis_msgs_py.runner import log
+    logger = get_logger('umis_log_test')
+    for level, throttled in (('error', False), ('warn', False), ('info', False),
+                             ('warn', True), ('error', True), ('error', False)):
+        log(logger, level, f'{level} {throttled}', throttled=throttled)

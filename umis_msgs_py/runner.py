@@ -50,3 +50,22 @@ def spin_nodes(factory, label: str, on_exit=None, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def log(logger, level: str, text: str, throttled: bool = False):
+    """Log ``text`` at ``level`` ('error', 'warn' or 'info'; ``throttled``: at most once a
+    second). rclpy ties a severity and its filters to the line that calls the logger and
+    refuses a change there: one line per (level, throttled) here."""
+    if throttled:
+        if level == 'error':
+            logger.error(text, throttle_duration_sec=1.0)
+        elif level == 'warn':
+            logger.warn(text, throttle_duration_sec=1.0)
+        else:
+            logger.info(text, throttle_duration_sec=1.0)
+    elif level == 'error':
+        logger.error(text)
+    elif level == 'warn':
+        logger.warn(text)
+    else:
+        logger.info(text)

@@ -1,0 +1,103 @@
+"""The controller node's parameters, its start-up and its status report, without ROS.
+
+:data:`CONTROLLER_PARAMETERS` is the node's schema; :func:`build_controller` turns validated
+parameters and the robot description into a warmed-up :class:`ControllerCycle` (a bad law
+or gains name fails here, at start-up, not at the first cycle); :func:`status_report` is
+what the controller says of a cycle on its status topic.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
+
+from . import FRICTION_COMPENSATIONS, GAINS, LAWS, Event, Mode, build_law
+from .cycle import ControllerCycle
+from .supervisor import Tolerances
+
+__all__ = ['CONTROLLER_PARAMETERS', 'Controller', 'build_controller', 'status_report']
+
+CONTROLLER_PARAMETERS = ParameterSchema(
+    Parameter('config', '', 'robot description YAML (empty: the shipped UMIS file)'),
+    Parameter('law', 'computed_torque', f'control law: {", ".join(LAWS)}', choices=LAWS),
+    Parameter('gains', 'hand_tuned', f'PD gains: {", ".join(GAINS)} (config control section)',
+              choices=GAINS),
+    Parameter('friction_compensation', 'coulomb',
+              f'friction term F of the law: {", ".join(FRICTION_COMPENSATIONS)}',
+              choices=tuple(FRICTION_COMPENSATIONS)),
+    Parameter('friction_velocity', 'desired', "velocity whose sign F uses: 'desired' or 'measured'",
+              choices=('desired', 'measured')),
+    Parameter('mode', 'lockstep', "'lockstep' (wait for due reference samples) or 'realtime'",
+              choices=MODES),
+    Parameter('max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)',
+              low=0.0),
+    Parameter('payload_mass', 0.0, 'kg at the tool point, known to the model (the law)', low=0.0),
+)
+
+
+@dataclass
+class Controller:
+    cycle: ControllerCycle
+    model: object                # the RobotModel the law uses (with the known payload)
+    status_every: int            # cycles between two status reports (1 s)
+    summary: str                 # one line for the log at start
+
+
+def build_controller(p, description) -> Controller:
+    """The controller's cycle from validated parameters ``p`` and the description; raises
+    ValueError (or KeyError) naming what is wrong."""
+    from umis_control.model import forward_kinematics, gravity_torque
+    from umis_control.model.payload import with_payload
+    from umis_control.model.robot import RobotModel
+    model = RobotModel.from_description(with_payload(description, p.payload_mass))
+    period = 1.0 / description.control.rate
+
+    def make_law(q_start):
+        return build_law(model, p.law, p.gains, period, p.friction_compensation,
+                         p.friction_velocity, q_start=q_start)
+    q0 = np.array(description.pose(description.poses[0][0])) if description.poses \
+        else 0.5 * (model.lower_limits + model.upper_limits)
+    warm = make_law(q0)
+    # warm up (compiled kernels load on their first call): the first real cycle is on time,
+    # which real-time mode's 10 ms watchdog needs
+    zero = np.zeros(model.dof)
+    warm.torque(q0, zero, q0, zero, zero)
+    forward_kinematics(model, q0)
+    gravity_torque(model, q0)
+    cycle = ControllerCycle(
+        model, make_law, period=period,
+        max_data_age=p.max_data_age or description.control.max_data_age,
+        lockstep=p.mode == 'lockstep', tolerances=Tolerances.from_settings(description.control),
+        encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
+        tool_position=lambda x: forward_kinematics(model, x)[-1][:3, 3],
+        gravity=lambda x: gravity_torque(model, x))
+    return Controller(cycle, model, int(round(description.control.rate)),
+                      f'{p.law} ({p.gains} gains, friction compensation {p.friction_compensation}) '
+                      f'at {description.control.rate:g} Hz')
+
+
+def status_report(cycle: ControllerCycle, result, law: str, gains: str):
+    """(level, message, values, log): the status of a cycle. ``level`` is 'ok', 'warn' or
+    'error'; ``values`` the (key, value) pairs; ``log`` (level, text) or None."""
+    kind = result.event_kind
+    level = ('error' if result.mode is Mode.STOPPED else
+             'warn' if kind in (Event.ABORTED, Event.DRIFTING) else 'ok')
+    if kind is Event.STOPPED:
+        log = ('error', f'move stopped, holding: {result.event_reason}')
+    elif kind in (Event.ABORTED, Event.DRIFTING):
+        log = ('warn', f'{result.event} (move {result.move_id})')
+    elif kind is not None:
+        log = ('info', f'{result.event} (move {result.move_id})')
+    else:
+        log = None
+    sup = cycle.supervisor
+    values = [('mode', str(result.mode)), ('event', result.event),
+              ('event_kind', str(kind) if kind is not None else ''),
+              ('event_reason', result.event_reason), ('move_id', result.move_id),
+              ('law', law), ('gains', gains), ('reason', sup.stop_reason),
+              ('implausible_samples', json.dumps(cycle.encoder_check.rejected.tolist())),
+              ('hold_position', json.dumps([float(x) for x in sup.hold_position]))]
+    return level, result.event or str(result.mode), values, log
