@@ -40,6 +40,7 @@ from umis_msgs_py import topics as T
 from umis_msgs_py.bag import RecordingError, qos as bag_qos
 from umis_msgs_py.bag.schema import message_definition, type_hash
 from umis_msgs_py.bag.writer import CHUNK_SIZE, RecordingWriter
+from umis_msgs_py.message_types import message_class
 from umis_msgs_py.params import StartupError, declare
 from umis_msgs_py.runner import spin_node
 from umis_sim.recorder import (DEFAULT_PERIOD, Progress, StreamGaps, TopicCounter, TopicSelection,
@@ -58,11 +59,6 @@ PROGRESS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 def default_output() -> str:
     return time.strftime('umis_%Y%m%d_%H%M%S.mcap')
-
-
-def message_class(type_name: str):
-    pkg, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
 def _topic_set(values, name: str):
