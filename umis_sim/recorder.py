@@ -104,7 +104,7 @@ def default_periodic(topic: str) -> bool:
 def stamp_kind(type_name: str, definition: str):
     """'stamp' (first field a Header or a Time), 'cycle' (a MultiArray: layout.data_offset is
     the cycle index) or None (the type carries no instant: its gaps cannot be seen)."""
-    from umis_msgs_py.bag.cdr import parse_definitions
+    from umis_msgs_py.bag.msgdef import parse_definitions
     try:
         fields = parse_definitions(type_name, definition).get(type_name) or []
     except RecordingError:

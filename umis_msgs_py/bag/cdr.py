@@ -4,73 +4,25 @@ As Foxglove and ``mcap_ros2`` do, the definition text alone says how to read a m
 :meth:`Decoder.decode` gives nested dicts; :meth:`Decoder.columns` reads many messages of one
 topic at once: messages whose bytes outside their numbers equal the first message's share
 its layout, and their numbers are taken with NumPy views (the analysis of long files).
+The definition text is parsed by :mod:`.msgdef` (DefinitionError); bytes that do not match
+it raise ReaderError.
 """
 from __future__ import annotations
 
-import re
 import struct
 
 import numpy as np
 
-from .errors import RecordingError
-from .schema import PRIMITIVE_TYPES, SEPARATOR
+from .errors import DefinitionError, ReaderError
+from .msgdef import parse_definitions
 
-__all__ = ['Decoder', 'parse_definitions']
+__all__ = ['Decoder']
 
 _NUMERIC = {'bool': '?', 'byte': 'u1', 'char': 'u1', 'uint8': 'u1', 'int8': 'i1',
             'int16': '<i2', 'uint16': '<u2', 'int32': '<i4', 'uint32': '<u4',
             'int64': '<i8', 'uint64': '<u8', 'float32': '<f4', 'float64': '<f8'}
 _SIZE = {k: np.dtype(v).itemsize for k, v in _NUMERIC.items()}
 _U32 = struct.Struct('<I')
-
-
-def parse_definitions(root_type: str, text: str) -> dict:
-    """{'pkg/msg/Type': [(name, base, array)]} with array None, -1 (sequence) or a length."""
-    sections = text.split('\n' + SEPARATOR + '\n')
-    out = {}
-    for i, sec in enumerate(sections):
-        lines = sec.splitlines()
-        if i == 0:
-            type_name = root_type
-        else:
-            head = lines.pop(0).strip() if lines else ''
-            if not head.startswith('MSG: '):
-                raise RecordingError(f'{root_type}: definition section {i} lacks its MSG: line')
-            pkg, _, name = head[5:].strip().rpartition('/')
-            type_name = f'{pkg.split("/")[0]}/msg/{name}'
-        package = type_name.split('/')[0]
-        fields = []
-        for line in lines:
-            line = line.split('#', 1)[0].strip()
-            if not line:
-                continue
-            parts = line.split()
-            if len(parts) < 2:
-                raise RecordingError(f'{type_name}: cannot read the field line {line!r}')
-            if '=' in parts[1] or (len(parts) > 2 and parts[2].startswith('=')):
-                continue                                    # constant
-            ftype, fname = parts[0], parts[1]
-            array = None
-            m = re.match(r'^(.*)\[(<=)?(\d*)\]$', ftype)
-            if m:
-                ftype = m.group(1)
-                array = -1 if (m.group(2) or not m.group(3)) else int(m.group(3))
-            ftype = re.sub(r'<=\d+$', '', ftype)
-            if ftype not in PRIMITIVE_TYPES:
-                if ftype == 'Header':
-                    ftype = 'std_msgs/msg/Header'
-                elif '/' in ftype:
-                    p, _, n = ftype.rpartition('/')
-                    ftype = f'{p.split("/")[0]}/msg/{n}'
-                else:
-                    ftype = f'{package}/msg/{ftype}'
-            fields.append((fname, ftype, array))
-        out[type_name] = fields
-    for t, fields in out.items():
-        for _, ftype, _ in fields:
-            if ftype not in PRIMITIVE_TYPES and ftype not in out:
-                raise RecordingError(f'{root_type}: the definition lacks the nested type {ftype}')
-    return out
 
 
 class Decoder:
@@ -80,7 +32,7 @@ class Decoder:
         self.type_name = type_name
         self.types = parse_definitions(type_name, definition)
         if type_name not in self.types:
-            raise RecordingError(f'{type_name}: not in its own definition')
+            raise DefinitionError(f'{type_name}: not in its own definition')
 
     # --- one message ---------------------------------------------------------------------
     def decode(self, data) -> dict:
@@ -89,14 +41,15 @@ class Decoder:
     def _decode(self, data, leaves):
         buf = memoryview(data)
         if len(buf) < 4:
-            raise RecordingError(f'{self.type_name}: a message of {len(buf)} bytes')
+            raise ReaderError(f'{self.type_name}: a message of {len(buf)} bytes is shorter than '
+                              f'its 4-byte CDR header')
         if buf[1] != 1:
-            raise RecordingError(f'{self.type_name}: only little-endian CDR is read '
-                                 f'(encapsulation {bytes(buf[:2]).hex()})')
+            raise ReaderError(f'{self.type_name}: only little-endian CDR is read '
+                              f'(encapsulation {bytes(buf[:2]).hex()})')
         try:
             value, _ = self._read(self.type_name, buf, 4, leaves, '')
         except (struct.error, IndexError, ValueError) as exc:
-            raise RecordingError(f'{self.type_name}: a message does not match its definition ({exc})') from None
+            raise ReaderError(f'{self.type_name}: a message does not match its definition ({exc})') from None
         return value
 
     def _read(self, type_name, buf, pos, leaves, path):
@@ -154,7 +107,7 @@ class Decoder:
                 leaves.append((f'{path}#string', pos - 4, 'uint8', n + 4, None))
             return s, pos + n
         if ftype == 'wstring':
-            raise RecordingError(f'{self.type_name}: wstring fields are not supported ({path})')
+            raise ReaderError(f'{self.type_name}: wstring fields are not supported ({path})')
         return self._read(ftype, buf, pos, leaves, path)
 
     # --- many messages at once -----------------------------------------------------------
@@ -187,8 +140,8 @@ class Decoder:
             by_path = {p: (o, f, c) for p, o, f, c, a in row_leaves if a is not None}
             for path, _, ftype, count, is_array in leaves:
                 if path not in by_path or by_path[path][2] != count:
-                    raise RecordingError(f'{self.type_name}: field {path} changes shape between '
-                                         f'messages; read them one by one')
+                    raise ReaderError(f'{self.type_name}: field {path} changes shape between '
+                                      f'messages; read them one by one')
                 o = by_path[path][0]
                 v = rows[i, o:o + count * _SIZE[ftype]].copy().view(_NUMERIC[ftype])
                 out[path][i] = v if is_array else v[0]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import yaml
 
-from .errors import RecordingError
+from .errors import ReaderError
 
 __all__ = ['INFINITE_NS', 'profile', 'dump_profiles', 'load_profiles', 'HISTORY', 'RELIABILITY',
            'DURABILITY', 'LIVELINESS']
@@ -55,13 +55,13 @@ def load_profiles(text: str, where: str = '') -> list:
     try:
         items = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise RecordingError(f'{where}: offered_qos_profiles is not YAML: {exc}') from None
+        raise ReaderError(f'{where}: offered_qos_profiles is not YAML: {exc}') from None
     if not isinstance(items, list):
-        raise RecordingError(f'{where}: offered_qos_profiles is not a list')
+        raise ReaderError(f'{where}: offered_qos_profiles is not a list')
     out = []
     for item in items:
         if not isinstance(item, dict) or not all(k in item for k in ('history', 'reliability', 'durability')):
-            raise RecordingError(f'{where}: a QoS profile lacks history/reliability/durability')
+            raise ReaderError(f'{where}: a QoS profile lacks history/reliability/durability')
         p = dict(item)
         for key, names in (('history', HISTORY), ('reliability', RELIABILITY),
                            ('durability', DURABILITY), ('liveliness', LIVELINESS)):

@@ -16,7 +16,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from .cdr import Decoder
-from .errors import RecordingError
+from .errors import ReaderError, RecordingError
 from .qos import load_profiles
 
 __all__ = ['Recording', 'TopicInfo', 'MAGIC', 'check_mcap_magic']
@@ -29,16 +29,19 @@ _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8           # opcode, length, channel, seque
 
 
 def check_mcap_magic(path: str) -> int:
-    """The file's size; RecordingError if it is missing or does not start as MCAP."""
+    """The file's size in bytes; ReaderError if it is missing or does not start as MCAP."""
     if not os.path.exists(path):
-        raise RecordingError(f'{path}: no such file')
+        raise ReaderError(f'{path}: no such file')
     if os.path.isdir(path):
-        raise RecordingError(f'{path}: is a directory; give the .mcap file')
-    size = os.path.getsize(path)
-    with open(path, 'rb') as f:
-        head = f.read(8)
+        raise ReaderError(f'{path}: is a directory; give the .mcap file')
+    try:
+        size = os.path.getsize(path)
+        with open(path, 'rb') as f:
+            head = f.read(8)
+    except OSError as exc:
+        raise ReaderError(f'{path}: cannot be read ({exc.strerror or exc})') from None
     if head != MAGIC:
-        raise RecordingError(f'{path}: not an MCAP file (it starts with {head[:8]!r})')
+        raise ReaderError(f'{path}: not an MCAP file (it starts with {head[:8]!r})')
     return size
 
 
@@ -55,34 +58,42 @@ class TopicInfo:
 
 
 class Recording:
-    """A finished MCAP recording (use as a context manager or call close())."""
+    """A finished MCAP recording: ``with Recording(path) as rec:`` (or call :meth:`close`).
+
+    The summary (topics, counts, times, metadata) stays readable after close; reading
+    messages from a closed recording raises ReaderError. Closing twice is harmless.
+    """
 
     def __init__(self, path: str):
         self.path = str(path)
         self.size = check_mcap_magic(self.path)
-        with open(self.path, 'rb') as f:
-            f.seek(max(0, self.size - 8))
-            tail = f.read(8)
+        try:
+            with open(self.path, 'rb') as f:
+                f.seek(max(0, self.size - 8))
+                tail = f.read(8)
+            self._file = open(self.path, 'rb')
+        except OSError as exc:
+            raise ReaderError(f'{self.path}: cannot be read ({exc.strerror or exc})') from None
         if self.size < 16 or tail != MAGIC:
-            raise RecordingError(f'{self.path}: truncated (no footer): the recorder was killed or '
-                                 f'is still writing; `umis recover {self.path}` saves what it holds')
-        self._file = open(self.path, 'rb')
+            self._file.close()
+            raise ReaderError(f'{self.path}: truncated (no footer): the recorder was killed or '
+                              f'is still writing; `umis recover {self.path}` saves what it holds')
+        self._decoders = {}
         try:
             self._reader = make_reader(self._file)
             self.header = self._reader.get_header()
             self.summary = self._reader.get_summary()
         except (McapError, struct.error, ValueError, EOFError) as exc:
             self._file.close()
-            raise RecordingError(f'{self.path}: not a readable MCAP file ({exc})') from None
+            raise ReaderError(f'{self.path}: not a readable MCAP file ({exc})') from None
         if self.summary is None:
             self._file.close()
-            raise RecordingError(f'{self.path}: no summary section; `umis recover {self.path}` rewrites it')
+            raise ReaderError(f'{self.path}: no summary section; `umis recover {self.path}` rewrites it')
         try:
             self._load_summary()
         except RecordingError:
             self._file.close()
             raise
-        self._decoders = {}
 
     def _load_summary(self):
         self.profile = self.header.profile
@@ -108,10 +119,21 @@ class Recording:
         except (McapError, struct.error, ValueError):
             pass
 
+    @property
+    def closed(self) -> bool:
+        return self._file.closed
+
     def close(self):
+        """Close the file (again: nothing happens)."""
         self._file.close()
 
+    def _check_open(self):
+        if self._file.closed:
+            raise ReaderError(f'{self.path}: the recording was closed; read its messages inside '
+                              f'the `with Recording(...)` block or before close()')
+
     def __enter__(self):
+        self._check_open()
         return self
 
     def __exit__(self, *exc):
@@ -123,24 +145,32 @@ class Recording:
         return (self.end_ns - self.start_ns) * 1e-9
 
     def require(self, topics, purpose: str = ''):
-        """RecordingError naming every topic of ``topics`` the file lacks (or has no data on)."""
+        """ReaderError naming every topic of ``topics`` the file lacks (or has no data on)."""
         missing = [t for t in topics if t not in self.topics or self.topics[t].message_count == 0]
         if missing:
             what = f' for {purpose}' if purpose else ''
-            raise RecordingError(f'{self.path}: no messages on {", ".join(missing)}{what} '
-                                 f'(the file has: {", ".join(sorted(self.topics)) or "no topics"})')
+            raise ReaderError(f'{self.path}: no messages on {", ".join(missing)}{what} '
+                              f'(the file has: {", ".join(sorted(self.topics)) or "no topics"})')
 
     def decoder(self, topic: str) -> Decoder:
         if topic not in self._decoders:
             info = self.topics.get(topic)
             if info is None:
-                raise RecordingError(f'{self.path}: no topic {topic}')
-            self._decoders[topic] = Decoder(info.type_name, info.definition)
+                raise ReaderError(f'{self.path}: no topic {topic}')
+            try:
+                self._decoders[topic] = Decoder(info.type_name, info.definition)
+            except RecordingError as exc:
+                raise type(exc)(f'{self.path}: topic {topic}: {exc}') from None
         return self._decoders[topic]
 
     # --- iteration -----------------------------------------------------------------------
     def messages(self, topics=None, start_ns=None, end_ns=None):
-        """Yield (TopicInfo, log_time, publish_time, data bytes) in log-time order."""
+        """An iterator of (TopicInfo, log_time ns, publish_time ns, data bytes) in log-time
+        order, of ``topics`` (None: all) with ``start_ns <= log_time < end_ns``."""
+        self._check_open()
+        return self._messages(topics, start_ns, end_ns)
+
+    def _messages(self, topics, start_ns, end_ns):
         by_id = {info.channel_id: info for info in self.topics.values()}
         try:
             for _, channel, message in self._reader.iter_messages(
@@ -150,12 +180,16 @@ class Recording:
                 if info is not None:
                     yield info, message.log_time, message.publish_time, message.data
         except (McapError, struct.error, ValueError, EOFError) as exc:
-            raise RecordingError(f'{self.path}: damaged data ({exc})') from None
+            raise ReaderError(f'{self.path}: damaged data ({exc})') from None
 
     def decoded(self, topic: str):
         """[(log_time, decoded dict)] of one topic (for the few status messages)."""
         dec = self.decoder(topic)
-        return [(t, dec.decode(data)) for _, t, _, data in self.messages([topic])]
+        raw = [(t, data) for _, t, _, data in self.messages([topic])]
+        try:
+            return [(t, dec.decode(data)) for t, data in raw]
+        except RecordingError as exc:
+            raise type(exc)(f'{self.path}: topic {topic}: {exc}') from None
 
     # --- columns -------------------------------------------------------------------------
     def columns(self, topics, progress=None) -> dict:
@@ -163,6 +197,7 @@ class Recording:
 
         ``progress(fraction)`` is called as chunks are read.
         """
+        self._check_open()
         topics = list(topics)
         for t in topics:
             self.decoder(t)
@@ -191,14 +226,14 @@ class Recording:
         except RecordingError:
             raise
         except Exception as exc:      # zstd, index, struct, memory errors of a damaged file
-            raise RecordingError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} '
-                                 f'({type(exc).__name__}: {exc})') from None
+            raise ReaderError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} '
+                              f'({type(exc).__name__}: {exc})') from None
 
     def _read_chunk_unchecked(self, c, wanted, parts):
         import zlib
         if c.chunk_start_offset + c.chunk_length + c.message_index_length > self.size:
-            raise RecordingError(f'{self.path}: the chunk at byte {c.chunk_start_offset} runs past '
-                                 f'the end of the file')
+            raise ReaderError(f'{self.path}: the chunk at byte {c.chunk_start_offset} runs past '
+                              f'the end of the file')
         f = self._file
         f.seek(c.chunk_start_offset)
         raw = f.read(c.chunk_length + c.message_index_length)
@@ -212,7 +247,7 @@ class Recording:
             pos += 8
             records = raw[pos:pos + records_len]
         except struct.error as exc:
-            raise RecordingError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} ({exc})') from None
+            raise ReaderError(f'{self.path}: a damaged chunk at byte {c.chunk_start_offset} ({exc})') from None
         if compression == 'zstd':
             import zstandard
             records = zstandard.ZstdDecompressor().decompress(records, max_output_size=size)
@@ -220,10 +255,10 @@ class Recording:
             import lz4.frame
             records = lz4.frame.decompress(records)
         elif compression:
-            raise RecordingError(f'{self.path}: unknown chunk compression {compression!r}')
+            raise ReaderError(f'{self.path}: unknown chunk compression {compression!r}')
         crc = _CHUNK_HEAD.unpack_from(raw, 0)[5]
         if crc and zlib.crc32(records) != crc:
-            raise RecordingError(f'{self.path}: the chunk at byte {c.chunk_start_offset} fails its CRC')
+            raise ReaderError(f'{self.path}: the chunk at byte {c.chunk_start_offset} fails its CRC')
         data = np.frombuffer(records, dtype=np.uint8)
         for cid in wanted:
             off = c.message_index_offsets.get(cid)
@@ -236,15 +271,15 @@ class Recording:
             entries = np.frombuffer(raw, dtype='<u8', count=entries_len // 8, offset=start).reshape(-1, 2)
             log_times, offsets = entries[:, 0].astype(np.int64), entries[:, 1].astype(np.int64)
             if len(offsets) and (offsets.min() < 0 or offsets.max() + _MESSAGE_HEAD > len(data)):
-                raise RecordingError(f'{self.path}: a message index of the chunk at byte '
-                                     f'{c.chunk_start_offset} points outside it')
+                raise ReaderError(f'{self.path}: a message index of the chunk at byte '
+                                  f'{c.chunk_start_offset} points outside it')
             lengths = np.zeros(len(offsets), dtype=np.int64)
             for k in range(8):
                 lengths |= data[offsets + 1 + k].astype(np.int64) << (8 * k)
             data_len = lengths - (_MESSAGE_HEAD - 9)
             if len(offsets) and (data_len.min() < 0 or (offsets + _MESSAGE_HEAD + data_len).max() > len(data)):
-                raise RecordingError(f'{self.path}: a message of the chunk at byte '
-                                     f'{c.chunk_start_offset} runs past it')
+                raise ReaderError(f'{self.path}: a message of the chunk at byte '
+                                  f'{c.chunk_start_offset} runs past it')
             for L in np.unique(data_len):
                 sel = data_len == L
                 idx = offsets[sel, None] + _MESSAGE_HEAD + np.arange(L)
@@ -274,7 +309,10 @@ class Recording:
         for L, items in by_len.items():
             times = np.concatenate([t for t, _ in items])
             rows = np.concatenate([r for _, r in items])
-            cols = dec.columns(rows)
+            try:
+                cols = dec.columns(rows)
+            except RecordingError as exc:
+                raise type(exc)(f'{self.path}: topic {topic}: {exc}') from None
             cols.pop('_first')
             pieces.append((times, cols))
         times = np.concatenate([t for t, _ in pieces])
@@ -285,7 +323,7 @@ class Recording:
         for k in keys:
             arrs = [cols[k] for _, cols in pieces]
             if len({a.shape[1:] for a in arrs}) != 1:
-                raise RecordingError(f'{self.path}: {topic} field {k} changes size during the recording')
+                raise ReaderError(f'{self.path}: {topic} field {k} changes size during the recording')
             out[k] = np.concatenate(arrs)
         order = np.argsort(times, kind='stable')
         out = {k: v[order] for k, v in out.items()}

@@ -16,7 +16,7 @@ from mcap.reader import StreamReader
 from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from .errors import RecordingError
+from .errors import ReaderError, WriterError
 from .reader import check_mcap_magic
 
 __all__ = ['recover', 'RecoveryReport', 'recovered_name']
@@ -44,15 +44,24 @@ def recovered_name(path: str) -> str:
 
 
 def recover(path: str, output: str = '') -> RecoveryReport:
+    """Rewrite ``path`` into ``output`` (default: ``<stem>.recovered.mcap``).
+
+    ReaderError if ``path`` is not MCAP or holds not even its header; WriterError if the
+    output exists, is the input, or cannot be created.
+    """
     check_mcap_magic(path)
     output = output or recovered_name(path)
     if os.path.abspath(output) == os.path.abspath(path):
-        raise RecordingError(f'{output}: the output must differ from the input')
+        raise WriterError(f'{output}: the output must differ from the input {path}')
     if os.path.exists(output):
-        raise RecordingError(f'{output}: exists already; nothing was overwritten')
+        raise WriterError(f'{output}: exists already; nothing was overwritten (give another output)')
     schemas, channels, header = {}, {}, None
     count, start, end, complete, stopped = 0, None, None, False, 'end of file'
-    with open(path, 'rb') as src, open(output, 'xb') as dst:
+    try:
+        dst = open(output, 'xb')
+    except OSError as exc:
+        raise WriterError(f'{output}: cannot be created ({exc.strerror or exc})') from None
+    with open(path, 'rb') as src, dst:
         writer = None
         schema_ids, channel_ids = {}, {}
         try:
@@ -62,7 +71,7 @@ def recover(path: str, output: str = '') -> RecoveryReport:
                     writer = Writer(dst, compression=CompressionType.ZSTD)
                     writer.start(profile=record.profile, library=record.library or 'umis-recover')
                 elif writer is None:
-                    raise RecordingError(f'{path}: no header record at the start')
+                    raise ReaderError(f'{path}: no header record at the start')
                 elif isinstance(record, Schema):
                     schemas[record.id] = record
                     if record.id not in schema_ids and record.id != 0:
@@ -93,7 +102,7 @@ def recover(path: str, output: str = '') -> RecoveryReport:
         if writer is None or header is None:
             dst.close()
             os.unlink(output)
-            raise RecordingError(f'{path}: not even the header could be read; nothing saved')
+            raise ReaderError(f'{path}: not even the header could be read; nothing saved')
         writer.finish()
     return RecoveryReport(path, output, count, len(channel_ids), start or 0, end or 0,
                           complete, stopped)

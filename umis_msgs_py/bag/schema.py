@@ -3,7 +3,8 @@
 The ``.msg`` files and the ``<Type>.json`` type descriptions are installed under
 ``share/<pkg>/msg/`` of every ROS prefix: the entries of ``AMENT_PREFIX_PATH`` (full ROS
 installs, colcon workspaces) and the Python environment's prefix (the PyPI wheels, which do
-not set ``AMENT_PREFIX_PATH``).
+not set ``AMENT_PREFIX_PATH``). The ``.msg`` text is parsed by :mod:`.msgdef` (the parser the
+decoder uses too). An unknown type or an unreadable definition: DefinitionError.
 """
 from __future__ import annotations
 
@@ -14,15 +15,12 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import RecordingError
+from .errors import DefinitionError
+from .msgdef import PRIMITIVE_TYPES, SEPARATOR, complex_types, parse_fields
 
 __all__ = ['PRIMITIVE_TYPES', 'share_directories', 'definition_file', 'message_definition',
            'type_hash', 'field_types', 'SEPARATOR']
 
-PRIMITIVE_TYPES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8',
-                             'int16', 'uint16', 'int32', 'uint32', 'int64', 'uint64',
-                             'string', 'wstring'})
-SEPARATOR = '=' * 80
 _TYPE_NAME = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)/msg/([A-Za-z_][A-Za-z0-9_]*)$')
 
 
@@ -42,7 +40,7 @@ def share_directories() -> list:
 def _split(type_name: str):
     m = _TYPE_NAME.match(type_name)
     if not m:
-        raise RecordingError(f"message type {type_name!r}: expected the form 'pkg/msg/Type'")
+        raise DefinitionError(f"message type {type_name!r}: expected the form 'pkg/msg/Type'")
     return m.group(1), m.group(2)
 
 
@@ -53,33 +51,13 @@ def definition_file(type_name: str) -> Path:
         f = share / pkg / 'msg' / f'{name}.msg'
         if f.is_file():
             return f
-    raise RecordingError(f'message type {type_name}: no {pkg}/msg/{name}.msg under '
-                         f'{", ".join(str(s) for s in share_directories()) or "(no share directory)"}')
+    raise DefinitionError(f'message type {type_name}: no {pkg}/msg/{name}.msg under '
+                          f'{", ".join(str(s) for s in share_directories()) or "(no share directory)"}')
 
 
-def field_types(text: str, package: str) -> list:
+def field_types(text: str, package: str, *, where: str = '') -> list:
     """The complex field types of a .msg text, as 'pkg/msg/Type' (in order, with repeats)."""
-    out = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
-            continue
-        parts = line.split()
-        if len(parts) < 2 or '=' in parts[1] or (len(parts) > 2 and parts[2].startswith('=')):
-            continue                    # a constant (TYPE NAME=value): always primitive
-        base = re.sub(r'\[.*\]$', '', parts[0])
-        base = re.sub(r'<=\d+$', '', base)
-        if base in PRIMITIVE_TYPES:
-            continue
-        if base == 'Header':
-            out.append('std_msgs/msg/Header')
-        elif '/' in base:
-            pkg, _, name = base.rpartition('/')
-            pkg = pkg.split('/')[0]
-            out.append(f'{pkg}/msg/{name}')
-        else:
-            out.append(f'{package}/msg/{base}')
-    return out
+    return complex_types(parse_fields(text, package, where=where))
 
 
 @lru_cache(maxsize=None)
@@ -94,8 +72,8 @@ def message_definition(type_name: str) -> str:
     parts = [root if root.endswith('\n') else root + '\n']
     seen = {type_name}
 
-    def visit(text, package):
-        for dep in field_types(text, package):
+    def visit(text, package, where):
+        for dep in field_types(text, package, where=where):
             if dep in seen:
                 continue
             seen.add(dep)
@@ -104,9 +82,9 @@ def message_definition(type_name: str) -> str:
             if not dep_text.endswith('\n'):
                 dep_text += '\n'
             parts.append(f'{SEPARATOR}\nMSG: {dep_pkg}/{dep_name}\n{dep_text}')
-            visit(dep_text, dep_pkg)
+            visit(dep_text, dep_pkg, dep)
 
-    visit(root, pkg)
+    visit(root, pkg, type_name)
     return ''.join(parts)
 
 

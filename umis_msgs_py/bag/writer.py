@@ -12,6 +12,9 @@
 - Splits: a new file when the current one passes ``split_size`` bytes or ``split_duration``
   seconds of log time; every file carries all schemas and channels known at its start.
 - Never overwrites: an existing output file is an error before anything is written.
+- ``with RecordingWriter(path) as w:`` finishes the file when the block ends (an error in it
+  included). Writing to a closed writer raises WriterError; closing or flushing it again is
+  harmless (the recorder's flush timer may outlive a split part that failed to open).
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from dataclasses import dataclass, field
 
 from mcap.writer import CompressionType, Writer
 
-from .errors import RecordingError
+from .errors import RecordingError, WriterError
 
 __all__ = ['RecordingWriter', 'ChannelInfo', 'split_name', 'PROFILE', 'LIBRARY']
 
@@ -48,12 +51,18 @@ def split_name(path: str, index: int) -> str:
 
 
 class RecordingWriter:
+    """Write one recording (or its split parts) at ``path``.
+
+    ``compression``: 'zstd', 'lz4' or 'none'; ``chunk_size`` bytes per chunk; ``split_size``
+    bytes and ``split_duration`` seconds of log time per part (0: no split).
+    """
+
     def __init__(self, path: str, compression: str = 'zstd', chunk_size: int = CHUNK_SIZE,
                  split_size: int = 0, split_duration: float = 0.0):
         if compression not in _COMPRESSION:
-            raise RecordingError(f"compression: expected one of {sorted(_COMPRESSION)}, got {compression!r}")
+            raise WriterError(f"compression: expected one of {sorted(_COMPRESSION)}, got {compression!r}")
         if split_size < 0 or split_duration < 0:
-            raise RecordingError('split size and duration must be >= 0 (0: no split)')
+            raise WriterError('split size and duration must be >= 0 (0: no split)')
         self.path = path
         self.compression = _COMPRESSION[compression]
         self.chunk_size = int(chunk_size)
@@ -62,17 +71,17 @@ class RecordingWriter:
         self.splitting = bool(self.split_size or self.split_duration_ns)
         first = split_name(path, 0) if self.splitting else path
         if os.path.exists(first):
-            raise RecordingError(f'{first}: exists already; choose another output (nothing was overwritten)')
+            raise WriterError(f'{first}: exists already; choose another output (nothing was overwritten)')
         if self.splitting:
             import glob
             stem, ext = os.path.splitext(path)
             taken = sorted(glob.glob(f'{glob.escape(stem)}_[0-9]*{ext or ".mcap"}'))
             if taken:
-                raise RecordingError(f'{taken[0]}: a split part exists already; choose another output '
-                                     f'(nothing was overwritten)')
+                raise WriterError(f'{taken[0]}: a split part exists already; choose another output '
+                                  f'(nothing was overwritten)')
         parent = os.path.dirname(os.path.abspath(first))
         if not os.path.isdir(parent):
-            raise RecordingError(f'{first}: the directory {parent} does not exist')
+            raise WriterError(f'{first}: the directory {parent} does not exist')
         self.files = []                 # every file written (paths)
         self.channels = {}              # topic -> ChannelInfo
         self._schemas = {}              # (file index, type) -> schema id
@@ -88,8 +97,11 @@ class RecordingWriter:
         self._index += 1
         path = split_name(self.path, self._index) if self.splitting else self.path
         if os.path.exists(path):
-            raise RecordingError(f'{path}: exists already (nothing was overwritten)')
-        self._stream = open(path, 'xb')
+            raise WriterError(f'{path}: exists already (nothing was overwritten)')
+        try:
+            self._stream = open(path, 'xb')
+        except OSError as exc:
+            raise WriterError(f'{path}: cannot be created ({exc.strerror or exc})') from None
         self._writer = Writer(self._stream, chunk_size=self.chunk_size, compression=self.compression)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self.files.append(path)
@@ -117,10 +129,26 @@ class RecordingWriter:
         self._stream.close()
 
     # --- API -----------------------------------------------------------------------------
+    def _closed_error(self, what: str) -> WriterError:
+        return WriterError(f'{self.path}: the writer was closed; cannot {what} '
+                           f'(open a new RecordingWriter for more)')
+
+    def __enter__(self):
+        if self.closed:
+            raise self._closed_error('enter a with block')
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
     def add_channel(self, topic: str, type_name: str, definition: str, offered_qos_profiles: str,
                     type_hash: str = '') -> ChannelInfo:
+        """The channel of ``topic`` (added once; again: the same ChannelInfo)."""
+        if self.closed:
+            raise self._closed_error(f'add the topic {topic}')
         if not definition.strip():
-            raise RecordingError(f'{topic}: empty message definition for {type_name}')
+            raise WriterError(f'{topic}: empty message definition for {type_name}')
         if topic in self.channels:
             return self.channels[topic]
         info = ChannelInfo(topic, type_name, definition, offered_qos_profiles, type_hash)
@@ -130,6 +158,9 @@ class RecordingWriter:
         return info
 
     def write(self, info: ChannelInfo, log_time: int, publish_time: int, data, sequence: int = 0):
+        """One message; times in ns (log time: the recording's clock)."""
+        if self.closed:
+            raise self._closed_error(f'write on {info.topic}')
         if self.splitting:
             if self._file_start_ns is None:
                 self._file_start_ns = log_time
@@ -149,15 +180,18 @@ class RecordingWriter:
             self._open_next()
         except (RecordingError, OSError) as exc:
             self.closed = True                  # the finished parts stay valid
-            raise RecordingError(f'cannot open the next split part: {exc}') from None
+            raise WriterError(f'{self.path}: cannot open the next split part: {exc}') from None
 
     def flush(self):
-        """Close the chunk in progress and push everything to the OS (crash safety)."""
+        """Close the chunk in progress and push everything to the OS (crash safety); after
+        close: nothing to do."""
         if not self.closed:
             self._writer.flush()
 
     def close(self, metadata: dict = None) -> list:
-        """Finish the file (summary, indexes, statistics); ``metadata``: {name: {key: value}}."""
+        """Finish the file (summary, indexes, statistics); ``metadata``: {name: {key: value}}.
+
+        Returns every file written; closing again only returns them."""
         if not self.closed:
             self._finish_current(metadata)
             self.closed = True
