@@ -3,15 +3,18 @@
 Times: ``start`` and ``end`` are seconds from the recording's first message. ``rate`` 1 is
 real speed, 2 twice as fast, 0 as fast as possible. The recorded /clock is not replayed:
 the replay publishes its own /clock from the log times (the recording's sim time).
+:class:`ReplayPacer` says when each message and /clock tick is due; the caller passes the
+wall clock in (``now``, seconds of any monotonic clock) and does the sleeping.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from umis_msgs_py.bag import RecordingError
 from umis_msgs_py.bag.reader import Recording
 
-__all__ = ['ReplayPlan', 'plan_replay', 'publisher_policy']
+__all__ = ['ReplayPlan', 'plan_replay', 'publisher_policy', 'ReplayPacer', 'Step']
 
 CLOCK = '/clock'
 
@@ -26,6 +29,68 @@ class ReplayPlan:
     def wall_offset(self, log_time: int) -> float:
         """Wall seconds after the replay's start at which ``log_time`` is due (0 rate: now)."""
         return 0.0 if self.rate == 0 else (log_time - self.start_ns) * 1e-9 / self.rate
+
+    def pacer(self, *, clock: bool = True, clock_rate: float = 0.0) -> ReplayPacer:
+        """The pacer of this window (see :class:`ReplayPacer`)."""
+        return ReplayPacer(self, clock=clock, clock_rate=clock_rate)
+
+
+class Step(NamedTuple):
+    """One thing to publish at ``time_ns`` (log time): a /clock of that time if ``clock``,
+    then the message if ``message``."""
+    time_ns: int
+    clock: bool
+    message: bool
+
+
+class ReplayPacer:
+    """When to publish: the steps of each message, and how long to wait for each.
+
+    ``clock``: /clock is published (at each new log time); ``clock_rate`` Hz of extra /clock
+    ticks across the gaps between messages, so sim time keeps moving on sparse topics (0:
+    none; none either at rate 0). Use: :meth:`start` once with the wall time of the first
+    message, then for each message in log-time order, for each step of :meth:`steps`, wait
+    :meth:`wait` seconds and publish what the step says.
+    """
+
+    def __init__(self, plan: ReplayPlan, *, clock: bool = True, clock_rate: float = 0.0):
+        if not clock_rate >= 0:
+            raise RecordingError(f'clock rate: expected >= 0 Hz (0: at message times only), got {clock_rate}')
+        self.plan = plan
+        self.clock = bool(clock)
+        self.tick_ns = int(1e9 / clock_rate) if clock and clock_rate > 0 and plan.rate > 0 else 0
+        self.wall0 = None              # wall seconds of the replay's start
+        self.last_clock = None         # log time of the last /clock step (None: none yet)
+
+    def start(self, now: float):
+        """The replay starts at wall time ``now`` (s): ``plan.start_ns`` is due then."""
+        self.wall0 = float(now)
+        self.last_clock = None
+
+    def due(self, time_ns: int) -> float:
+        """The wall time (s, the clock of :meth:`start`) at which ``time_ns`` is due."""
+        if self.wall0 is None:
+            raise RuntimeError('replay pacer: not started; call start(now) first')
+        return self.wall0 + self.plan.wall_offset(time_ns)
+
+    def wait(self, time_ns: int, now: float) -> float:
+        """Seconds to wait from ``now`` until ``time_ns`` is due (0 if it is already)."""
+        return max(0.0, self.due(time_ns) - now)
+
+    def steps(self, log_time: int):
+        """The steps for a message at ``log_time``: the /clock ticks of the gap since the last
+        /clock, then the message (with its /clock if the time is new). A generator: the
+        caller may stop between steps (a shutdown)."""
+        if self.tick_ns and self.last_clock is not None:
+            tick = self.last_clock + self.tick_ns
+            while tick < log_time:
+                self.last_clock = tick
+                yield Step(tick, True, False)
+                tick += self.tick_ns
+        new_clock = self.clock and log_time != self.last_clock
+        if new_clock:
+            self.last_clock = log_time
+        yield Step(log_time, new_clock, True)
 
 
 def plan_replay(recording: Recording, topics=(), start: float = None, end: float = None,

@@ -3,7 +3,8 @@
 The recording's messages go out as raw CDR bytes on their topics, with the publishers' QoS
 as recorded (latched topics stay latched), and /clock follows the log times, so nodes run
 with ``use_sim_time`` see the run's time. Pacing: ``rate`` 1 real speed, 2 faster, 0 as
-fast as possible. ``topics``, ``start`` and ``end`` pick what and which window.
+fast as possible (decided by :class:`umis_sim.replay.ReplayPacer`; this node only sleeps
+and publishes). ``topics``, ``start`` and ``end`` pick what and which window.
 """
 from __future__ import annotations
 
@@ -16,11 +17,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from umis_msgs_py import topics as T
-from umis_msgs_py.bag import RecordingError
-from umis_msgs_py.bag.reader import Recording
+from umis_msgs_py.bag import Recording, RecordingError
 from umis_msgs_py.liveness import use_liveness_profile
+from umis_msgs_py.message_types import message_class
 from umis_msgs_py.params import StartupError, declare
-from umis_sim.recorder_node import message_class
 from umis_sim.replay import plan_replay, publisher_policy
 
 __all__ = ['ReplayNode', 'main']
@@ -92,34 +92,25 @@ class ReplayNode(Node):
                                        f'{self.wait_timeout:g} s; replaying anyway')
         time.sleep(max(0.0, self.delay))
         clock = Clock()
-        last_clock = None
-        wall0 = time.monotonic()
+        pacer = self.plan.pacer(clock=self.pub_clock is not None, clock_rate=self.clock_rate)
+        pacer.start(time.monotonic())
         names = [i.topic for i in self.plan.topics if i.topic in self.publishers_by_topic]
         for info, log_time, _, data in self.recording.messages(names, self.plan.start_ns, self.plan.end_ns + 1):
+            for step in pacer.steps(log_time):
+                if not rclpy.ok():
+                    break
+                pause = pacer.wait(step.time_ns, time.monotonic())
+                if pause > 0:
+                    time.sleep(pause)
+                if step.clock:
+                    clock.clock.sec, clock.clock.nanosec = divmod(int(step.time_ns), 1_000_000_000)
+                    self.pub_clock.publish(clock)
+                if step.message:
+                    self.publishers_by_topic[info.topic].publish(bytes(data))
+                    self.counts[info.topic] += 1
             if not rclpy.ok():
                 break
-            due = wall0 + self.plan.wall_offset(log_time)
-            if self.pub_clock is not None and self.clock_rate > 0 and self.rate > 0 and last_clock is not None:
-                step = int(1e9 / self.clock_rate)       # sim time keeps moving across gaps
-                tick = last_clock + step
-                while tick < log_time and rclpy.ok():
-                    pause = wall0 + self.plan.wall_offset(tick) - time.monotonic()
-                    if pause > 0:
-                        time.sleep(pause)
-                    clock.clock.sec, clock.clock.nanosec = divmod(int(tick), 1_000_000_000)
-                    self.pub_clock.publish(clock)
-                    last_clock = tick
-                    tick += step
-            delay = due - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            if self.pub_clock is not None and log_time != last_clock:
-                clock.clock.sec, clock.clock.nanosec = divmod(int(log_time), 1_000_000_000)
-                self.pub_clock.publish(clock)
-                last_clock = log_time
-            self.publishers_by_topic[info.topic].publish(bytes(data))
-            self.counts[info.topic] += 1
-        wall = time.monotonic() - wall0
+        wall = time.monotonic() - pacer.wall0
         total = sum(self.counts.values())
         span = (self.plan.end_ns - self.plan.start_ns) * 1e-9
         print(f'replay: published {total} messages on {len(self.counts)} topics, '
