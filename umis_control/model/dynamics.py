@@ -2,6 +2,10 @@
 
 One Newton-Euler routine (5.3-5.13) and, from it, M, V and G by zeroing terms (seed
 section 9.3.1). Friction is a separate term (5.17-5.22). Torques in N*m at the joint output.
+
+The functions check their arguments. For a loop that checked them once, a
+:class:`DynamicsWorkspace` made once from the model (Pinocchio's data next to its model)
+gives the same numbers, bit for bit, without the checks.
 """
 from __future__ import annotations
 
@@ -12,13 +16,15 @@ from .kinematics import forward_kinematics
 from .robot import RobotModel, check_joint_vector
 
 __all__ = ['inverse_dynamics', 'mass_matrix', 'coriolis_centrifugal', 'gravity_torque',
-           'friction_torque', 'forward_dynamics', 'kinetic_energy', 'potential_energy']
+           'friction_torque', 'friction_torque_unchecked', 'forward_dynamics', 'kinetic_energy',
+           'potential_energy', 'base_acceleration', 'DynamicsWorkspace']
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 
 
-def _base_acc(model: RobotModel, gravity: bool) -> np.ndarray:
+def base_acceleration(model: RobotModel, gravity: bool = True) -> np.ndarray:
+    """Acceleration of frame 0 that Newton-Euler starts from (m/s^2): -gravity (5.8), or 0."""
     return -model.gravity if gravity else _ZERO3
 
 
@@ -29,7 +35,7 @@ def inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.
     qdd = check_joint_vector(model, qdd, 'qdd')
     return _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                          model.center_of_mass, model.inertia, q, qd, qdd,
-                         _base_acc(model, gravity))
+                         base_acceleration(model, gravity))
 
 
 def mass_matrix(model: RobotModel, q) -> np.ndarray:
@@ -50,18 +56,26 @@ def gravity_torque(model: RobotModel, q) -> np.ndarray:
     return inverse_dynamics(model, q, zero, zero, gravity=True)
 
 
-def friction_torque(model: RobotModel, qd) -> np.ndarray:
+def friction_torque(model: RobotModel, qd, *, viscous: bool = True) -> np.ndarray:
     """F(qd) = c sign(qd) + mu qd with direction-dependent c, mu (5.19)-(5.22).
 
+    ``viscous=False``: the Coulomb term alone (5.18), what the seed's robot compensated.
     u_{-1}(0) = 0 (5.22): at qd = 0 exactly the friction torque is 0 (static friction is
     the plant's business, not this model's).
     """
-    qd = check_joint_vector(model, qd, 'qd')
+    return friction_torque_unchecked(model, check_joint_vector(model, qd, 'qd'), viscous=viscous)
+
+
+def friction_torque_unchecked(model: RobotModel, qd: np.ndarray, *,
+                              viscous: bool = True) -> np.ndarray:
+    """:func:`friction_torque` of a float array of length dof, not checked (the hot path)."""
     k = model.friction_coefficients
     positive, negative = qd > 0.0, qd < 0.0
-    coulomb = np.where(positive, k[:, 0], 0.0) - np.where(negative, k[:, 1], 0.0)
-    viscous = np.where(positive, k[:, 2], 0.0) + np.where(negative, k[:, 3], 0.0)
-    return coulomb + viscous * qd
+    coulomb = np.where(positive, k[:, 0], 0.0) - np.where(negative, k[:, 1], 0.0)   # (5.18)
+    if not viscous:
+        return coulomb
+    mu = np.where(positive, k[:, 2], 0.0) + np.where(negative, k[:, 3], 0.0)
+    return coulomb + mu * qd                                                        # (5.19)
 
 
 def forward_dynamics(model: RobotModel, q, qd, tau, gravity: bool = True,
@@ -72,7 +86,7 @@ def forward_dynamics(model: RobotModel, q, qd, tau, gravity: bool = True,
     qd = check_joint_vector(model, qd, 'qd')
     bias = _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                          model.center_of_mass, model.inertia, q, qd, np.zeros(model.dof),
-                         _base_acc(model, gravity))
+                         base_acceleration(model, gravity))
     if friction:
         bias = bias + friction_torque(model, qd)
     return np.linalg.solve(mass_matrix(model, q), tau - bias)
@@ -93,3 +107,28 @@ def potential_energy(model: RobotModel, q) -> float:
         p = T[:3, :3] @ model.center_of_mass[i] + T[:3, 3]
         energy -= model.mass[i] * float(model.gravity @ p)
     return energy
+
+
+class DynamicsWorkspace:
+    """The dynamics of one model for a hot loop: made once, no checks per call.
+
+    Pinocchio's model/data split: the model stays immutable; the workspace binds the arrays
+    the kernels take and the gravity base acceleration (5.8). Arguments must be float arrays
+    of length dof (checked once by the caller); results equal :func:`inverse_dynamics` and
+    :func:`friction_torque` bit for bit.
+    """
+    __slots__ = ('model', 'gravity_base_acceleration', '_links')
+
+    def __init__(self, model: RobotModel):
+        self.model = model
+        self.gravity_base_acceleration = base_acceleration(model, True)
+        self._links = (model.alpha, model.a, model.d, model.mass, model.center_of_mass,
+                       model.inertia)
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """tau = M(q) qdd + V(q, qd) + G(q) (5.16), gravity on, without friction (N*m)."""
+        return _kernels.rnea(*self._links, q, qd, qdd, self.gravity_base_acceleration)
+
+    def friction_torque(self, qd: np.ndarray, *, viscous: bool = True) -> np.ndarray:
+        """F(qd) (5.18) or (5.19): :func:`friction_torque_unchecked`."""
+        return friction_torque_unchecked(self.model, qd, viscous=viscous)

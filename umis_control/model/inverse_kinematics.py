@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import JointLimitError, UnreachablePoseError
 from .jacobian import singularity_measures
-from .kinematics import forward_kinematics, rotation_error
+from .kinematics import rotation_error, tool_pose
 from .robot import RobotModel, check_joint_vector
 
 __all__ = ['IKSolution', 'inverse_kinematics', 'solve_ik', 'nearest_solution']
@@ -199,7 +199,7 @@ def inverse_kinematics(model: RobotModel, T_tool, reference=None) -> list:
         if any(np.max(np.abs(np.remainder(q - s.q + math.pi, _TWO_PI) - math.pi))
                < _DUPLICATE_TOL for s in solutions):
             continue
-        T = forward_kinematics(model, q)[-1]
+        T = tool_pose(model, q)
         pos_err = float(np.linalg.norm(T[:3, 3] - T_tool[:3, 3]))
         rot_err = rotation_error(T[:3, :3], R)
         if pos_err > _RESIDUAL_TOL or rot_err > _RESIDUAL_TOL:

@@ -12,29 +12,40 @@ import numpy as np
 
 from . import _kernels
 from .errors import SingularityError
-from .kinematics import forward_kinematics
+from .kinematics import Frame, forward_kinematics, frame_index
 from .robot import RobotModel, check_joint_vector
 
-__all__ = ['geometric_jacobian', 'jacobian_dot_qd', 'SingularityMeasures',
+__all__ = ['jacobian_from_frames', 'geometric_jacobian', 'jacobian_dot_qd', 'SingularityMeasures',
            'singularity_measures', 'check_singularity', 'joint_rates_from_twist',
            'joint_accelerations_from_twist']
 
 
-def _point(model: RobotModel, frames: np.ndarray, point: str) -> np.ndarray:
-    if point == 'tool':
-        return frames[-1, :3, 3]
-    if point == 'flange':
-        return frames[model.dof, :3, 3]
-    raise ValueError(f"point: expected 'tool' or 'flange', got {point!r}")
+_POINTS = (Frame.TOOL, Frame.FLANGE)     # frames whose origin is fixed to the last link
 
 
-def geometric_jacobian(model: RobotModel, q, point: str = 'tool') -> np.ndarray:
+def _point(model: RobotModel, frames: np.ndarray, point) -> np.ndarray:
+    if point not in _POINTS:
+        raise ValueError(f'point: expected {" or ".join(repr(str(p)) for p in _POINTS)}, '
+                         f'got {point!r}')
+    return frames[frame_index(model, point), :3, 3]
+
+
+def jacobian_from_frames(frames: np.ndarray, point) -> np.ndarray:
+    """J, 6 x dof, of ``point`` (3,, base frame, fixed to the last link) from a frame stack.
+
+    The hot-path variant of :func:`geometric_jacobian`: ``frames`` is what forward_kinematics
+    returned, and nothing is checked.
+    """
+    return _kernels.point_jacobian(frames, np.ascontiguousarray(point))
+
+
+def geometric_jacobian(model: RobotModel, q, point: Frame = Frame.TOOL) -> np.ndarray:
     """J(q), 6 x dof, base frame: [v; w] = J qd (4.7), (4.14)."""
     frames = forward_kinematics(model, q)
-    return _kernels.point_jacobian(frames, np.ascontiguousarray(_point(model, frames, point)))
+    return jacobian_from_frames(frames, _point(model, frames, point))
 
 
-def jacobian_dot_qd(model: RobotModel, q, qd, point: str = 'tool') -> np.ndarray:
+def jacobian_dot_qd(model: RobotModel, q, qd, point: Frame = Frame.TOOL) -> np.ndarray:
     """Jdot(q, qd) qd (6,): the point's [a; wd] when qdd = 0 and gravity is off."""
     qd = check_joint_vector(model, qd, 'qd')
     frames = forward_kinematics(model, q)
@@ -52,11 +63,15 @@ def singularity_measures(model: RobotModel, q) -> SingularityMeasures:
     """The seed's decomposition det J = det J11 det J22 (4.21) of a decoupled arm."""
     model.require_decoupled('singularity_measures')
     frames = forward_kinematics(model, q)
-    w = frames[4, :3, 3]
-    # columns z_i x (w - o_i) for i = 0, 1, 2 and z_3, z_4, z_5; det[a b c] = a . (b x c)
+    wrist = frame_index(model, Frame.WRIST_CENTRE)
+    w = frames[wrist, :3, 3]
+    # columns z_i x (w - o_i) for the arm's axes i = 0, 1, 2, and the wrist's axes z_3, z_4,
+    # z_5 (frames wrist - 1 .. wrist + 1); det[a b c] = a . (b x c)
     # (written out: np.cross and np.linalg.det cost ~40 us each on 3-vectors)
     cols = [_cross(frames[i, :3, 2], w - frames[i, :3, 3]) for i in range(3)]
-    return SingularityMeasures(_triple(*cols), _triple(frames[3, :3, 2], frames[4, :3, 2], frames[5, :3, 2]))
+    return SingularityMeasures(_triple(*cols), _triple(frames[wrist - 1, :3, 2],
+                                                       frames[wrist, :3, 2],
+                                                       frames[wrist + 1, :3, 2]))
 
 
 def _cross(a, b):
@@ -93,7 +108,7 @@ def _twist(values, what: str) -> np.ndarray:
     return x
 
 
-def joint_rates_from_twist(model: RobotModel, q, twist, point: str = 'tool') -> np.ndarray:
+def joint_rates_from_twist(model: RobotModel, q, twist, point: Frame = Frame.TOOL) -> np.ndarray:
     """qd = J^-1 [v; w] (4.17). Raises SingularityError near a singularity."""
     twist = _twist(twist, 'twist')
     check_singularity(model, q)
@@ -101,7 +116,7 @@ def joint_rates_from_twist(model: RobotModel, q, twist, point: str = 'tool') -> 
 
 
 def joint_accelerations_from_twist(model: RobotModel, q, qd, twist_dot,
-                                   point: str = 'tool') -> np.ndarray:
+                                   point: Frame = Frame.TOOL) -> np.ndarray:
     """qdd = J^-1 ([a; wd] - Jdot qd) (6.8). Raises SingularityError near a singularity."""
     twist_dot = _twist(twist_dot, 'twist_dot')
     check_singularity(model, q)

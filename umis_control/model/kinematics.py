@@ -5,6 +5,7 @@ Poses are 4x4 homogeneous transforms in the base frame (frame 0, z up), metres.
 from __future__ import annotations
 
 import math
+from enum import StrEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -12,7 +13,8 @@ import numpy as np
 from . import _kernels
 from .robot import RobotModel, check_joint_vector
 
-__all__ = ['forward_kinematics', 'flange_pose', 'tool_pose', 'wrist_center',
+__all__ = ['Frame', 'frame_index', 'frame_pose', 'forward_kinematics', 'flange_pose', 'tool_pose',
+           'wrist_center',
            'euler_xyz_from_rotation', 'rotation_from_euler_xyz', 'ToolPose', 'pose_to_xyz_euler',
            'pose_from_xyz_euler', 'rotation_error']
 
@@ -27,29 +29,68 @@ class ToolPose(NamedTuple):
     psi: float
 
 
+class Frame(StrEnum):
+    """The named frames of :func:`forward_kinematics`'s stack; :func:`frame_index` places them.
+
+    Their indices follow from the description (the number of joints), never from constants.
+    """
+    BASE = 'base'                   # frame 0, the identity
+    WRIST_CENTRE = 'wrist_centre'   # DH frame dof - 2: its origin is W, where axes 4, 5, 6 meet (3.21)
+    FLANGE = 'flange'               # DH frame dof, attached to the last link
+    TOOL = 'tool'                   # the flange times the description's tool transform
+
+
+def frame_index(model: RobotModel, frame) -> int:
+    """Index of ``frame`` (a :class:`Frame` or its name) in the stack of forward_kinematics.
+
+    The wrist centre exists only on a decoupled arm (spherical wrist, section 3.3).
+    """
+    frame = _frame(frame)
+    if frame is Frame.BASE:
+        return 0
+    if frame is Frame.FLANGE:
+        return model.dof
+    if frame is Frame.TOOL:
+        return model.dof + 1
+    model.require_decoupled('the wrist centre frame')
+    return model.dof - 2
+
+
+def _frame(frame) -> Frame:
+    try:
+        return Frame(frame)
+    except ValueError:
+        raise ValueError(f'frame: expected one of {", ".join(Frame)}, got {frame!r}') from None
+
+
 def forward_kinematics(model: RobotModel, q) -> np.ndarray:
     """Transforms of every frame in the base frame, shape (dof + 2, 4, 4).
 
     Index 0 is the base (identity), i is DH frame i (link i; index dof is the flange), and
-    the last is the tool point. Eq. (3.11), (3.19)-(3.20).
+    the last is the tool point. Eq. (3.11), (3.19)-(3.20). :func:`frame_index` names them.
     """
     q = check_joint_vector(model, q)
     return _kernels.link_frames(model.alpha, model.a, model.d, q,
                                 model.tool_transform)
 
 
+def frame_pose(model: RobotModel, q, frame) -> np.ndarray:
+    """Pose (4x4, base frame) of a named :class:`Frame` at joint angles q."""
+    return forward_kinematics(model, q)[frame_index(model, frame)]
+
+
 def flange_pose(model: RobotModel, q) -> np.ndarray:
-    return forward_kinematics(model, q)[model.dof]
+    return frame_pose(model, q, Frame.FLANGE)
 
 
 def tool_pose(model: RobotModel, q) -> np.ndarray:
-    return forward_kinematics(model, q)[-1]
+    return frame_pose(model, q, Frame.TOOL)
 
 
 def wrist_center(model: RobotModel, q) -> np.ndarray:
     """Wrist centre W: origin of frame 4 (axes 4, 5, 6 meet there), eq. (3.21)."""
     model.require_decoupled('wrist_center')
-    return forward_kinematics(model, q)[4][:3, 3].copy()
+    return frame_pose(model, q, Frame.WRIST_CENTRE)[:3, 3].copy()
 
 
 def rotation_from_euler_xyz(phi: float, theta: float, psi: float) -> np.ndarray:
