@@ -10,6 +10,8 @@ from umis_control.model import (coriolis_centrifugal, friction_torque, gravity_t
                                 mass_matrix)
 
 PERIOD = 0.0025
+HAND_TUNED_KP = (1100.0, 1050.0, 1050.0, 1100.0, 1050.0, 1050.0)     # (9.6), 1/s^2
+HAND_TUNED_KV = (25.0,) * 6                                          # (9.7), 1/s
 
 
 def test_response_time_gains_are_the_seed_figures():          # (9.3)-(9.5)
@@ -36,7 +38,8 @@ def test_pid_gains_put_a_triple_pole_that_settles_in_the_response_time():   # (7
 
 
 def test_computed_torque_is_m_tau_prime_plus_v_g_f(model, rng):          # (7.1)-(7.5)
-    law = ComputedTorque(model, hand_tuned_gains(), PERIOD, friction='full')
+    law = ComputedTorque(model, hand_tuned_gains(HAND_TUNED_KP, HAND_TUNED_KV), PERIOD,
+                         friction='full')
     law.limits[:] = np.inf
     for _ in range(5):
         q = JOINTS_3_91 + rng.uniform(-0.2, 0.2, 6)

@@ -17,13 +17,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ['Gains', 'HAND_TUNED_KP', 'HAND_TUNED_KV', 'hand_tuned_gains',
-           'natural_frequency_gains', 'response_time_gains', 'response_time_pid_gains',
-           'response_time_factor']
+from .choices import GainsMethod
 
-# (9.6), (9.7): the seed's hand-tuned gains, used in simulation and on the robot.
-HAND_TUNED_KP = (1100.0, 1050.0, 1050.0, 1100.0, 1050.0, 1050.0)
-HAND_TUNED_KV = (25.0, 25.0, 25.0, 25.0, 25.0, 25.0)
+__all__ = ['Gains', 'hand_tuned_gains', 'natural_frequency_gains', 'response_time_gains',
+           'response_time_pid_gains', 'response_time_factor', 'gains_from_settings']
 
 
 class Gains(NamedTuple):
@@ -41,8 +38,10 @@ def _vec(x, dof: int, what: str) -> np.ndarray:
     return v
 
 
-def hand_tuned_gains(kp=HAND_TUNED_KP, kv=HAND_TUNED_KV, ki=0.0, dof: int = 6) -> Gains:
-    return Gains(_vec(kp, dof, 'kp'), _vec(kv, dof, 'kv'), _vec(ki, dof, 'ki'), 'hand_tuned')
+def hand_tuned_gains(kp, kv, ki=0.0, dof: int = 6) -> Gains:
+    """Given gains; the seed's (9.6), (9.7) are the description's control.hand_tuned."""
+    return Gains(_vec(kp, dof, 'kp'), _vec(kv, dof, 'kv'), _vec(ki, dof, 'ki'),
+                 GainsMethod.HAND_TUNED.value)
 
 
 def natural_frequency_gains(wn: float, xi: float = 1.0, dof: int = 6) -> Gains:
@@ -50,7 +49,7 @@ def natural_frequency_gains(wn: float, xi: float = 1.0, dof: int = 6) -> Gains:
     if not wn > 0 or not xi > 0:
         raise ValueError(f'gains: natural frequency and damping must be > 0, got {wn!r}, {xi!r}')
     return Gains(_vec(wn * wn, dof, 'kp'), _vec(2 * xi * wn, dof, 'kv'), np.zeros(dof),
-                 'natural_frequency')
+                 GainsMethod.NATURAL_FREQUENCY.value)
 
 
 def response_time_factor(order: int) -> float:
@@ -76,7 +75,7 @@ def response_time_gains(tr: float, dof: int = 6) -> Gains:
         raise ValueError(f'gains: response time must be > 0 s, got {tr!r}')
     lam = -response_time_factor(2) / tr                                      # (7.17)
     return Gains(_vec(lam * lam, dof, 'kp'), _vec(-2 * lam, dof, 'kv'), np.zeros(dof),
-                 'response_time')
+                 GainsMethod.RESPONSE_TIME.value)
 
 
 def response_time_pid_gains(tr: float, dof: int = 6) -> Gains:
@@ -86,3 +85,18 @@ def response_time_pid_gains(tr: float, dof: int = 6) -> Gains:
     lam = -response_time_factor(3) / tr
     return Gains(_vec(3 * lam * lam, dof, 'kp'), _vec(-3 * lam, dof, 'kv'),
                  _vec(-lam ** 3, dof, 'ki'), 'response_time_pid')
+
+
+# how each method reads the description's control settings (ControlSettings)
+_FROM_SETTINGS = {
+    GainsMethod.HAND_TUNED: lambda c, dof: hand_tuned_gains(c.hand_tuned_kp, c.hand_tuned_kv,
+                                                            dof=dof),
+    GainsMethod.NATURAL_FREQUENCY: lambda c, dof: natural_frequency_gains(c.natural_frequency,
+                                                                          dof=dof),
+    GainsMethod.RESPONSE_TIME: lambda c, dof: response_time_gains(c.response_time, dof),
+}
+
+
+def gains_from_settings(method: GainsMethod, control, dof: int) -> Gains:
+    """The PD gains of ``method`` from a description's control settings."""
+    return _FROM_SETTINGS[GainsMethod(method)](control, dof)

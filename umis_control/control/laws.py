@@ -16,20 +16,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from umis_control.model import _kernels
-from umis_control.model.dynamics import _base_acc
-from umis_control.model.robot import RobotModel
+from umis_control.model import (DynamicsWorkspace, RobotModel, friction_torque_unchecked,
+                                mass_matrix)
 
-from .gains import Gains
+from .choices import FrictionCompensation, FrictionVelocity, choice_values, parse_choice
+from .gains import Gains, gains_from_settings, response_time_pid_gains
+from .registry import LawOptions, register_law
 
-__all__ = ['FRICTION_COMPENSATIONS', 'ControlLaw', 'ComputedTorque', 'IndependentPID']
+__all__ = ['FRICTION_COMPENSATIONS', 'ControlLaw', 'ComputedTorque', 'ComputedTorquePID',
+           'IndependentPID']
 
-FRICTION_COMPENSATIONS = ('none', 'coulomb', 'full')
+FRICTION_COMPENSATIONS = choice_values(FrictionCompensation)
 
 
 class ControlLaw:
-    """Common part: saturation, integral with anti-windup, fixed period."""
+    """Common part: saturation, integral with anti-windup, fixed period.
+
+    A law is a subclass with a ``name``, ``torque(q, qd, q_d, qd_d, qdd_d)`` and a class
+    method ``build(model, options: LawOptions)``; ``@register_law`` makes it a choice of
+    build_law, the controller node and the CLI.
+    """
     name = 'law'
+
+    @classmethod
+    def build(cls, model: RobotModel, options: LawOptions) -> 'ControlLaw':
+        raise NotImplementedError(f'{cls.__name__}.build')
 
     def __init__(self, model: RobotModel, gains: Gains, period: float, integral_limit=np.inf):
         if not period > 0:
@@ -65,46 +76,64 @@ class ControlLaw:
     _last_raw = np.zeros(1)
 
 
+@register_law
 class ComputedTorque(ControlLaw):
     name = 'computed_torque'
 
     def __init__(self, model: RobotModel, gains: Gains, period: float,
-                 friction: str = 'coulomb', friction_velocity: str = 'desired',
+                 friction: FrictionCompensation = FrictionCompensation.COULOMB,
+                 friction_velocity: FrictionVelocity = FrictionVelocity.DESIRED,
                  integral_limit=np.inf):
         super().__init__(model, gains, period, integral_limit)
-        if friction not in FRICTION_COMPENSATIONS:
-            raise ValueError(f'friction compensation: expected one of {FRICTION_COMPENSATIONS}, '
-                             f'got {friction!r}')
-        if friction_velocity not in ('desired', 'measured'):
-            raise ValueError(f"friction velocity: expected 'desired' or 'measured', got {friction_velocity!r}")
-        self.friction, self.friction_velocity = friction, friction_velocity
+        self.friction = parse_choice(FrictionCompensation, friction, 'friction compensation')
+        self.friction_velocity = parse_choice(FrictionVelocity, friction_velocity,
+                                              'friction velocity')
         if np.any(gains.ki):
-            self.name = 'computed_torque_pid'
-        self._g = _base_acc(model, True)
+            self.name = ComputedTorquePID.name
+        self._dynamics = DynamicsWorkspace(model)
+        self._friction_viscous = self.friction is FrictionCompensation.FULL
+        self._friction_from_desired = self.friction_velocity is FrictionVelocity.DESIRED
         self._ones = np.ones(model.dof)
+
+    @classmethod
+    def build(cls, model: RobotModel, options: LawOptions) -> 'ComputedTorque':
+        """PD gains of ``options.gains`` from the description's control settings."""
+        c = model.description.control
+        return cls(model, gains_from_settings(options.gains, c, model.dof), options.period,
+                   options.friction, options.friction_velocity, integral_limit=c.integral_limit)
 
     def friction_compensation(self, qd: np.ndarray) -> np.ndarray:
         """F of (7.3): Coulomb (5.18) or Coulomb + viscous (5.19), direction dependent."""
-        if self.friction == 'none':
+        if self.friction is FrictionCompensation.NONE:
             return np.zeros_like(qd)
-        k = self.model.friction_coefficients
-        positive, negative = qd > 0.0, qd < 0.0
-        f = np.where(positive, k[:, 0], 0.0) - np.where(negative, k[:, 1], 0.0)
-        if self.friction == 'full':
-            f = f + (np.where(positive, k[:, 2], 0.0) + np.where(negative, k[:, 3], 0.0)) * qd
-        return f
+        return friction_torque_unchecked(self.model, qd, viscous=self._friction_viscous)
 
     def torque(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
-        m, g = self.model, self.gains
+        g = self.gains
         e = q_d - q                                                              # (7.6)
         tau_prime = qdd_d + g.kv * (qd_d - qd) + g.kp * e                         # (7.7)
         tau_prime = tau_prime + self._integrate(e, self._ones)                   # (7.18)
-        tau = _kernels.rnea(m.alpha, m.a, m.d, m.mass, m.center_of_mass, m.inertia,
-                            q, qd, tau_prime, self._g)                           # (7.1)-(7.3)
-        v_f = qd_d if self.friction_velocity == 'desired' else qd
+        tau = self._dynamics.inverse_dynamics(q, qd, tau_prime)                  # (7.1)-(7.3)
+        v_f = qd_d if self._friction_from_desired else qd
         return self._saturate(tau + self.friction_compensation(v_f))
 
 
+@register_law
+class ComputedTorquePID(ComputedTorque):
+    """The PID variant (7.18): the PD gains of ``options.gains`` and the integral gains of the
+    triple pole of control.pid_response_time (7.19)-(7.20)."""
+    name = 'computed_torque_pid'
+
+    @classmethod
+    def build(cls, model: RobotModel, options: LawOptions) -> 'ComputedTorquePID':
+        c = model.description.control
+        g = gains_from_settings(options.gains, c, model.dof)
+        pid = response_time_pid_gains(c.pid_response_time, model.dof)
+        return cls(model, Gains(g.kp, g.kv, pid.ki, g.method + '+integral'), options.period,
+                   options.friction, options.friction_velocity, integral_limit=c.integral_limit)
+
+
+@register_law
 class IndependentPID(ControlLaw):
     """tau_i = J_i (Kp e_i + Kv e_i' + Ki int e_i): no model terms (the baseline of §10.4.3).
 
@@ -120,6 +149,16 @@ class IndependentPID(ControlLaw):
         self.inertia = np.asarray(inertia, dtype=float).reshape(model.dof)
         if not np.all(self.inertia > 0):
             raise ValueError(f'independent PID: axis inertias must be > 0, got {list(self.inertia)}')
+
+    @classmethod
+    def build(cls, model: RobotModel, options: LawOptions) -> 'IndependentPID':
+        """Gains of the triple pole of control.pid_response_time, scaled by M_ii(q_start)."""
+        c = model.description.control
+        g = response_time_pid_gains(c.pid_response_time, model.dof)
+        if options.q_start is None:
+            raise ValueError('independent_pid: needs the start configuration (inertia M_ii)')
+        inertia = np.diag(mass_matrix(model, options.q_start)).copy()
+        return cls(model, g, options.period, inertia, integral_limit=c.integral_limit * inertia)
 
     def preload(self, holding_torque):
         ki = self.gains.ki * self.inertia
