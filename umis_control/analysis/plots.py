@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from umis_control.model import euler_xyz_from_rotation, forward_kinematics
+from umis_control.model import euler_xyz_from_rotation, tool_pose
 
 __all__ = ['write_plots']
 
@@ -77,7 +77,7 @@ def write_plots(model, run, directory: str, move=None, label: str = '') -> list:
     # tool: desired (reference stream) and measured (FK of the measured joints)
     ref = {int(round(x * 1e9)): T for x, T in zip(run.ref_times, run.tool_desired)}
     keys = [k for k, x in enumerate(t) if int(round(x * 1e9)) in ref]
-    T_meas = np.array([forward_kinematics(model, qi)[-1] for qi in q])
+    T_meas = np.array([tool_pose(model, qi) for qi in q])
     tt = t[keys] if keys else np.zeros(0)
     T_des = np.array([ref[int(round(t[k] * 1e9))] for k in keys]) if keys else np.zeros((0, 4, 4))
     paths.append(_three_panels(plt, tt, T_des[:, :3, 3], t, T_meas[:, :3, 3], ('x (m)', 'y (m)', 'z (m)'),

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from umis_control.model import euler_xyz_from_rotation, forward_kinematics
+from umis_control.model import euler_xyz_from_rotation, tool_pose
 
 __all__ = ['SEED', 'MoveTables', 'move_tables', 'max_x_deviation', 'TOOL_COORDINATES']
 
@@ -90,14 +90,14 @@ def move_tables(model, times, q_measured, error, ref_times, tool_desired,
         T_d = ref.get(int(round(t * 1e9)))
         if T_d is None:
             continue
-        d = _tool_coordinates(T_d) - _tool_coordinates(forward_kinematics(model, q)[-1])
+        d = _tool_coordinates(T_d) - _tool_coordinates(tool_pose(model, q))
         d[:3] = _wrap(d[:3])
         tool_err.append(d)
     if not tool_err:
         raise ValueError('move tables: no reference tool pose matches a controller sample')
     tool_err = np.array(tool_err)
-    T_end = forward_kinematics(model, desired_end)[-1]
-    d_end = _tool_coordinates(T_end) - _tool_coordinates(forward_kinematics(model, q_measured[-1])[-1])
+    T_end = tool_pose(model, desired_end)
+    d_end = _tool_coordinates(T_end) - _tool_coordinates(tool_pose(model, q_measured[-1]))
     d_end[:3] = _wrap(d_end[:3])
     return MoveTables(initial, desired_end, variation, e_ss, relative, max_joint,
                       dict(zip(TOOL_COORDINATES, d_end.tolist())),
@@ -113,7 +113,7 @@ def max_x_deviation(model, times, q, ref_times, tool_desired, start_time, durati
         if start_time - 1e-9 <= t <= start_time + duration + 1e-9:
             T_d = ref.get(int(round(t * 1e9)))
             if T_d is not None:
-                dev.append(forward_kinematics(model, qi)[-1][:3, 3] - T_d[:3, 3])
+                dev.append(tool_pose(model, qi)[:3, 3] - T_d[:3, 3])
     if not dev:
         raise ValueError('table 9.1: no sample of the move to compare')
     dev = np.array(dev)

@@ -20,10 +20,10 @@ import math
 
 import numpy as np
 
-from umis_control.model import (KinematicsError, SingularityError, forward_kinematics,
-                                joint_accelerations_from_twist, joint_rates_from_twist)
-from umis_control.model import _kernels
-from umis_control.model.robot import RobotModel
+from umis_control.model import (Frame, KinematicsError, RobotModel, SingularityError,
+                                forward_kinematics, frame_index, jacobian_from_frames,
+                                joint_accelerations_from_twist, joint_rates_from_twist,
+                                tool_pose)
 
 from .polynomial import PiecewiseQuintic, Quintic
 
@@ -127,12 +127,13 @@ def track_ik(model: RobotModel, T_target, q_guess, tol: float = 1e-11, max_itera
     branch. Raises KinematicsError if it does not converge (the pose is out of reach there).
     """
     q = np.array(q_guess, dtype=float)
+    tool = frame_index(model, Frame.TOOL)
     for _ in range(max_iterations):
         frames = forward_kinematics(model, q)
-        err = _pose_error(T_target, frames[-1])
+        err = _pose_error(T_target, frames[tool])
         if float(np.max(np.abs(err))) < tol:
             return q
-        J = _kernels.point_jacobian(frames, np.ascontiguousarray(frames[-1, :3, 3]))
+        J = jacobian_from_frames(frames, frames[tool, :3, 3])
         try:
             step = np.linalg.solve(J, err)
         except np.linalg.LinAlgError:
@@ -203,7 +204,7 @@ def bounded_deviation_knots(model: RobotModel, path: CartesianPath, q_start, eps
         um = 0.5 * (ua + ub)
         Pm = path.pose_at_fraction(um)
         q_mid = 0.5 * (qa + qb)
-        deviation = np.abs(forward_kinematics(model, q_mid)[-1][:3, 3] - Pm[:3, 3])
+        deviation = np.abs(tool_pose(model, q_mid)[:3, 3] - Pm[:3, 3])
         if np.all(deviation < epsilon) or depth >= max_depth:
             knots.append((ub, qb))
             return

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from umis_control.model import (JointLimitError, KinematicsError, UnreachablePoseError,
-                                forward_kinematics, friction_torque, inverse_dynamics,
-                                inverse_kinematics, nearest_solution, singularity_measures)
+                                friction_torque, inverse_dynamics, inverse_kinematics,
+                                nearest_solution, singularity_measures, tool_pose)
 from umis_control.model.robot import RobotModel, check_joint_vector
 
 from .cartesian import CartesianPath, bounded_deviation_knots, joint_samples
@@ -87,7 +87,7 @@ def plan_joint_move(model: RobotModel, q_start, targets, times, period: float) -
     spline = PiecewiseQuintic(times, np.vstack([q_start] + pts))
     grid = _grid(times[-1], period)
     q, qd, qdd = (np.array(x) for x in zip(*(spline.evaluate(t) for t in grid)))
-    poses = np.array([forward_kinematics(model, qi)[-1] for qi in q])
+    poses = np.array([tool_pose(model, qi) for qi in q])
     return Trajectory('joint', period, grid, q, qd, qdd, poses,
                       {'points': len(pts)})
 
@@ -122,7 +122,7 @@ def plan_cartesian_move(model: RobotModel, q_start, poses, times, period: float,
     reference = q_start
     for i, T in enumerate(poses):
         reference = _target_solution(model, T, reference, f'pose {i}').q
-    T0 = forward_kinematics(model, q_start)[-1]
+    T0 = tool_pose(model, q_start)
     path = CartesianPath([T0] + poses, np.concatenate([[0.0], times]))
     grid = _grid(path.duration, period)
     info = {'method': method}
@@ -159,7 +159,7 @@ def plan_cartesian_move(model: RobotModel, q_start, poses, times, period: float,
 
 def line_deviation(model: RobotModel, traj: Trajectory) -> float:
     """Largest distance (m) between the FK of the joint samples and the desired tool point."""
-    reached = np.array([forward_kinematics(model, q)[-1][:3, 3] for q in traj.positions])
+    reached = np.array([tool_pose(model, q)[:3, 3] for q in traj.positions])
     return float(np.max(np.linalg.norm(reached - traj.tool_poses[:, :3, 3], axis=1)))
 
 
@@ -219,7 +219,7 @@ def plan_named_move(model: RobotModel, move, q_start, period: float) -> Trajecto
     from umis_control.model import pose_from_xyz_euler
     if move.kind == 'joint':
         return plan_joint_move(model, q_start, move.targets, move.times, period)
-    T_start = forward_kinematics(model, check_joint_vector(model, q_start, 'start'))[-1]
+    T_start = tool_pose(model, check_joint_vector(model, q_start, 'start'))
     poses = []
     for target in move.targets:
         if move.relative:
