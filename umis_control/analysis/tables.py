@@ -8,33 +8,30 @@ are the seed's X-Y-Z angles, differences wrapped to (-pi, pi].
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
-from umis_control.model import euler_xyz_from_rotation, tool_pose
+from umis_control.model import default_description_path, euler_xyz_from_rotation, tool_pose
 
-__all__ = ['SEED', 'MoveTables', 'move_tables', 'max_x_deviation', 'TOOL_COORDINATES']
+__all__ = ['SEED', 'load_seed_results', 'seed_results_path', 'MoveTables', 'move_tables',
+           'max_x_deviation', 'TOOL_COORDINATES']
 
 TOOL_COORDINATES = ('phi', 'theta', 'psi', 'x', 'y', 'z')
 
-# The seed's figures (001 tables 9.1, 10.1, 10.2, 10.3, 10.4).
-SEED = {
-    'table_10_1': {
-        'initial': [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645],
-        'final': [3.0355, 1.6388, -0.6859, -0.1032, 2.4934, 1.6193],
-        'steady_state_error': [0.0058, -0.0043, 0.0014, 0.0127, -0.0044, -0.0043],
-        'relative_error_percent': [8.55, 0.94, 0.43, 8.10, 3.69, 2.96],
-    },
-    'table_10_2': {'steady_state_error': {'phi': -0.0285, 'theta': -0.0025, 'psi': -0.0344,
-                                          'x': 0.0015, 'y': 0.0024, 'z': 0.0007}},
-    'table_10_3': {'computed_torque': [0.0172, 0.0157, 0.0083, 0.0245, 0.0079, 0.0172],
-                   'independent_pid': [0.0060, 0.0379, 0.0271, 0.0134, 0.0101, 0.0120]},
-    'table_10_4': {'computed_torque': {'phi': 0.0587, 'theta': 0.0057, 'psi': 0.0614,
-                                       'x': 0.0060, 'y': 0.0070, 'z': 0.0024},
-                   'independent_pid': {'phi': 0.0301, 'theta': 0.0011, 'psi': 0.0309,
-                                       'x': 0.0172, 'y': 0.0008, 'z': 0.0043}},
-    'table_9_1': {'response_time': 1.07e-3, 'hand_tuned': 1.19e-4},
-}
+def seed_results_path() -> Path:
+    """The seed's result tables (001 tables 9.1, 10.1-10.4), next to the UMIS description."""
+    return default_description_path().with_name('umis_seed_results.yaml')
+
+
+def load_seed_results(path=None) -> dict:
+    """The seed's figures by table, as the file gives them (rad, m, percent)."""
+    with open(path or seed_results_path(), encoding='utf-8') as f:
+        return yaml.safe_load(f)
+
+
+SEED = load_seed_results()
 
 
 def _wrap(a):

@@ -114,15 +114,19 @@ class SingularityThresholds:
 
 @dataclass(frozen=True)
 class ControlSettings:
-    """The control PC's settings (001 §7, §8, §9.3): rate, gains, supervision."""
-    rate: float = 400.0                       # Hz, the real-time loop
-    hand_tuned_kp: tuple = ()                 # 1/s^2 per axis, (9.6)
-    hand_tuned_kv: tuple = ()                 # 1/s per axis, (9.7)
-    response_time: float = 0.2                # s, method 2 (7.17), (9.3)
-    natural_frequency: float = 23.65          # rad/s, method 1 (7.10)
-    pid_response_time: float = 0.2            # s, triple pole (7.19)-(7.20)
-    integral_limit: float = 50.0              # rad/s^2, PID variant's integral contribution
-    max_data_age: float = 0.0075              # s of sim time: older board data stops a move
+    """The control PC's settings (001 §7, §8, §9.3): rate, gains, supervision.
+
+    The figures come from the description's ``control`` section (no defaults in code); only
+    the move tolerances are optional (none).
+    """
+    rate: float                               # Hz, the real-time loop
+    hand_tuned_kp: tuple                      # 1/s^2 per axis, (9.6)
+    hand_tuned_kv: tuple                      # 1/s per axis, (9.7)
+    response_time: float                      # s, method 2 (7.17), (9.3)
+    natural_frequency: float                  # rad/s, method 1 (7.10)
+    pid_response_time: float                  # s, triple pole (7.19)-(7.20)
+    integral_limit: float                     # rad/s^2, PID variant's integral contribution
+    max_data_age: float                       # s of sim time: older board data stops a move
     path_tolerance: tuple = ()                # rad per axis, |q_d - q| while a move runs (): none
     goal_tolerance: tuple = ()                # rad per axis, |q_end - q| within goal_time of the end
     goal_time: float = 0.5                    # s after the end for the goal tolerance to be met
@@ -155,7 +159,7 @@ class RobotDescription:
     singularity: SingularityThresholds
     assumptions: dict
     source: str
-    control: ControlSettings = ControlSettings()
+    control: ControlSettings
     poses: tuple = ()                         # (name, joint angles) pairs
     moves: tuple = ()                         # NamedMove
 

@@ -92,8 +92,8 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     """Validate already-parsed YAML data and build the description."""
     r = _Reader(source)
     top = r.mapping(data, '<file>' if not isinstance(data, dict) else '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
-                               'singularity'},
-                    {'description', 'payload', 'assumptions', 'control', 'poses', 'moves'})
+                               'singularity', 'control'},
+                    {'description', 'payload', 'assumptions', 'poses', 'moves'})
     if type(top['schema_version']) is not int or top['schema_version'] != SCHEMA_VERSION:
         r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
     name = r.string(top['name'], 'name')
@@ -146,9 +146,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
             r.fail(f'assumptions.{key_path}', 'names a key that is not in the file')
 
     dof = len(joints)
-    control = _parse_control(r, top['control'], dof) if 'control' in top else \
-        ControlSettings(hand_tuned_kp=(1100.0, 1050.0, 1050.0, 1100.0, 1050.0, 1050.0)[:dof],
-                        hand_tuned_kv=(25.0,) * dof)
+    control = _parse_control(r, top['control'], dof)
     poses = _parse_poses(r, top.get('poses', {}) or {}, dof)
     moves = _parse_moves(r, top.get('moves', {}) or {}, dof, dict(poses))
 
@@ -161,7 +159,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
 def _parse_control(r: _Reader, raw: Any, dof: int) -> ControlSettings:
     keys = {'rate', 'hand_tuned', 'response_time', 'natural_frequency', 'pid_response_time',
             'integral_limit', 'max_data_age', 'tolerances'}
-    c = r.mapping(raw, 'control', {'rate', 'hand_tuned'}, keys)
+    c = r.mapping(raw, 'control', keys - {'tolerances'}, keys)
     h = r.mapping(c['hand_tuned'], 'control.hand_tuned', {'kp', 'kv'})
     kp = r.vector(h['kp'], 'control.hand_tuned.kp', dof)
     kv = r.vector(h['kv'], 'control.hand_tuned.kv', dof)
