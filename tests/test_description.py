@@ -199,3 +199,28 @@ def test_schema_version_must_be_the_integer(raw):
     data = copy.deepcopy(raw)
     data['schema_version'] = 2
     _expect(data, 'schema_version', 'must be 1')
+
+
+def test_the_control_section_and_its_figures_are_required(raw):     # no robot figures in code
+    def without(*path):
+        data = copy.deepcopy(raw)
+        node = data
+        for part in path[:-1]:
+            node = node[part]
+        del node[path[-1]]
+        prefix = '.'.join(path)
+        data['assumptions'] = {k: v for k, v in data['assumptions'].items()
+                               if not k.startswith(prefix)}
+        return data
+    _expect(without('control'), 'control', 'missing')
+    for key in ('response_time', 'natural_frequency', 'pid_response_time', 'integral_limit',
+                'max_data_age', 'rate', 'hand_tuned'):
+        _expect(without('control', key), f'control.{key}', 'missing')
+
+
+def test_the_seed_results_file_holds_the_reference_figures():       # 001 tables 9.1, 10.3
+    from umis_control.analysis import SEED, load_seed_results
+    assert SEED == load_seed_results()
+    assert SEED['table_9_1'] == {'response_time': 1.07e-3, 'hand_tuned': 1.19e-4}
+    assert SEED['table_10_3']['computed_torque'][3] == 0.0245
+    assert SEED['table_10_1']['initial'] == [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]
