@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from umis_control.model import (DynamicsWorkspace, RobotModel, friction_torque_unchecked,
-                                mass_matrix)
+from umis_control.model import DynamicsWorkspace, RobotModel, mass_matrix
 
 from .choices import FrictionCompensation, FrictionVelocity, choice_values, parse_choice
 from .gains import Gains, gains_from_settings, response_time_pid_gains
@@ -91,9 +90,11 @@ class ComputedTorque(ControlLaw):
         if np.any(gains.ki):
             self.name = ComputedTorquePID.name
         self._dynamics = DynamicsWorkspace(model)
+        self._friction_on = self.friction is not FrictionCompensation.NONE
         self._friction_viscous = self.friction is FrictionCompensation.FULL
         self._friction_from_desired = self.friction_velocity is FrictionVelocity.DESIRED
         self._ones = np.ones(model.dof)
+        self._zeros = np.zeros(model.dof)
 
     @classmethod
     def build(cls, model: RobotModel, options: LawOptions) -> 'ComputedTorque':
@@ -104,9 +105,9 @@ class ComputedTorque(ControlLaw):
 
     def friction_compensation(self, qd: np.ndarray) -> np.ndarray:
         """F of (7.3): Coulomb (5.18) or Coulomb + viscous (5.19), direction dependent."""
-        if self.friction is FrictionCompensation.NONE:
+        if not self._friction_on:
             return np.zeros_like(qd)
-        return friction_torque_unchecked(self.model, qd, viscous=self._friction_viscous)
+        return self._dynamics.friction_torque(qd, viscous=self._friction_viscous)
 
     def torque(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
         g = self.gains
@@ -114,8 +115,11 @@ class ComputedTorque(ControlLaw):
         tau_prime = qdd_d + g.kv * (qd_d - qd) + g.kp * e                         # (7.7)
         tau_prime = tau_prime + self._integrate(e, self._ones)                   # (7.18)
         tau = self._dynamics.inverse_dynamics(q, qd, tau_prime)                  # (7.1)-(7.3)
+        if not self._friction_on:
+            return self._saturate(tau + self._zeros)     # + 0: as with F = 0, -0.0 becomes 0.0
         v_f = qd_d if self._friction_from_desired else qd
-        return self._saturate(tau + self.friction_compensation(v_f))
+        return self._saturate(tau + self._dynamics.friction_torque(v_f,
+                                                                   viscous=self._friction_viscous))
 
 
 @register_law

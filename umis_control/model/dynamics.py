@@ -70,11 +70,17 @@ def friction_torque_unchecked(model: RobotModel, qd: np.ndarray, *,
                               viscous: bool = True) -> np.ndarray:
     """:func:`friction_torque` of a float array of length dof, not checked (the hot path)."""
     k = model.friction_coefficients
+    return _friction(k[:, 0], k[:, 1], k[:, 2], k[:, 3], qd, viscous)
+
+
+def _friction(coulomb_positive, coulomb_negative, viscous_positive, viscous_negative,
+              qd: np.ndarray, viscous: bool) -> np.ndarray:
+    """The friction model, written once: T_sp, T_sn (N*m), T_vp, T_vn (N*m*s/rad) per joint."""
     positive, negative = qd > 0.0, qd < 0.0
-    coulomb = np.where(positive, k[:, 0], 0.0) - np.where(negative, k[:, 1], 0.0)   # (5.18)
+    coulomb = np.where(positive, coulomb_positive, 0.0) - np.where(negative, coulomb_negative, 0.0)
     if not viscous:
-        return coulomb
-    mu = np.where(positive, k[:, 2], 0.0) + np.where(negative, k[:, 3], 0.0)
+        return coulomb                                                              # (5.18)
+    mu = np.where(positive, viscous_positive, 0.0) + np.where(negative, viscous_negative, 0.0)
     return coulomb + mu * qd                                                        # (5.19)
 
 
@@ -117,18 +123,23 @@ class DynamicsWorkspace:
     of length dof (checked once by the caller); results equal :func:`inverse_dynamics` and
     :func:`friction_torque` bit for bit.
     """
-    __slots__ = ('model', 'gravity_base_acceleration', '_links')
+    __slots__ = ('model', 'gravity_base_acceleration', '_alpha', '_a', '_d', '_mass', '_com',
+                 '_inertia', '_sp', '_sn', '_vp', '_vn')
 
     def __init__(self, model: RobotModel):
         self.model = model
         self.gravity_base_acceleration = base_acceleration(model, True)
-        self._links = (model.alpha, model.a, model.d, model.mass, model.center_of_mass,
-                       model.inertia)
+        self._alpha, self._a, self._d = model.alpha, model.a, model.d
+        self._mass, self._com, self._inertia = model.mass, model.center_of_mass, model.inertia
+        # the friction columns T_sp, T_sn, T_vp, T_vn, sliced once
+        self._sp, self._sn, self._vp, self._vn = (
+            np.ascontiguousarray(model.friction_coefficients[:, i]) for i in range(4))
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """tau = M(q) qdd + V(q, qd) + G(q) (5.16), gravity on, without friction (N*m)."""
-        return _kernels.rnea(*self._links, q, qd, qdd, self.gravity_base_acceleration)
+        return _kernels.rnea(self._alpha, self._a, self._d, self._mass, self._com, self._inertia,
+                             q, qd, qdd, self.gravity_base_acceleration)
 
     def friction_torque(self, qd: np.ndarray, *, viscous: bool = True) -> np.ndarray:
-        """F(qd) (5.18) or (5.19): :func:`friction_torque_unchecked`."""
-        return friction_torque_unchecked(self.model, qd, viscous=viscous)
+        """F(qd) (5.18) or (5.19), as :func:`friction_torque_unchecked`."""
+        return _friction(self._sp, self._sn, self._vp, self._vn, qd, viscous)
