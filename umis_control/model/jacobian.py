@@ -31,7 +31,7 @@ def _point(model: RobotModel, frames: np.ndarray, point) -> np.ndarray:
 
 
 def jacobian_from_frames(frames: np.ndarray, point) -> np.ndarray:
-    """J, 6 x dof, of ``point`` (3,, base frame, fixed to the last link) from a frame stack.
+    """J, 6 x dof, of ``point`` (3 values, m, base frame; fixed to the last link) from frames.
 
     The hot-path variant of :func:`geometric_jacobian`: ``frames`` is what forward_kinematics
     returned, and nothing is checked.
