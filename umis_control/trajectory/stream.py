@@ -1,0 +1,351 @@
+"""The trajectory node's goals and reference stream, without ROS: what is published when.
+
+The node (umis_control.trajectory_node) only translates topics to the calls below and
+publishes what they return, in order.
+
+Inputs:
+
+* :meth:`ReferenceStream.take_clock`: sim time (ns). The stream covers every instant up to
+  ``lead_cycles`` ahead of it, contiguously: a sample of the active move, or an empty
+  reference ("no move at t") where no sample is. The controller's lockstep cycle waits
+  until the stream has covered its instant.
+* :meth:`ReferenceStream.take_goal`: a goal as a plan callable (``plan(q_start) ->
+  Trajectory``, raising :class:`GoalRejected`, ValueError or KeyError); the ``plan_*``
+  methods plan the goals of the standard messages from arrays. A goal is planned and checked
+  in full; a rejected one changes nothing. An accepted move starts on the first cycle the
+  stream has not covered yet, at least ``lead_cycles + 1`` cycles after the clock.
+* :meth:`ReferenceStream.take_controller_status`: one controller status (its key/values):
+  its mode and hold position (where a new move starts), its events about our move.
+* :meth:`ReferenceStream.check_peers`: which peers are on the graph; a peer seen once that
+  has left ends the active move ("aborted", naming it).
+
+``first_goal_at`` (lockstep): the stream stops at that instant (the gate) and announces
+"waiting" once; the first goal, accepted or not, opens the gate, and an accepted one starts
+on the cycle after it: a scripted run starts its move at the same sim instant whatever the
+load.
+
+Each input returns the records to publish, oldest first: :class:`Idle` (an empty reference
+for an instant), :class:`Sample` (sample ``index`` of a move for an instant), :class:`Status`
+(the trajectory status: state, level, reason, values) and :class:`Log` (a line for the log).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Callable, Dict, List, Mapping, Optional
+
+import numpy as np
+
+from umis_control.control.supervisor import Event, Mode
+from umis_msgs_py.names import BASE_FRAME
+from umis_msgs_py.parameters import Parameter, ParameterSchema
+
+from .plan import (GoalRejected, Trajectory, check_trajectory, plan_cartesian_move,
+                   plan_joint_move, plan_named_move)
+
+__all__ = ['ReferenceStream', 'TRAJECTORY_PARAMETERS', 'CARTESIAN_METHODS', 'PEER_CONSEQUENCES',
+           'GoalState', 'Level', 'Idle', 'Sample', 'Status', 'Log', 'check_frame']
+
+CARTESIAN_METHODS = ('ik', 'bounded_deviation')
+
+
+def _positive(value) -> Optional[str]:
+    return None if value > 0 else f'must be > 0, got {value!r}'
+
+
+TRAJECTORY_PARAMETERS = ParameterSchema(
+    Parameter('config', '', 'robot description YAML (empty: the shipped UMIS file)'),
+    Parameter('cartesian_method', 'ik', "pose goals: 'ik' (every sample) or 'bounded_deviation'",
+              choices=CARTESIAN_METHODS),
+    Parameter('bounded_deviation_tolerance', 1e-4, 'm, bounded-deviation epsilon', check=_positive),
+    Parameter('pose_duration', 4.0, 's, duration of a PoseStamped goal', check=_positive),
+    Parameter('lead_cycles', 4, 'controller cycles a sample is published ahead of its time', low=1),
+    Parameter('check_singularities', True, 'reject moves that come within the singularity margins'),
+    Parameter('payload_mass', 0.0, 'kg at the tool point: the torque checks of a goal carry it',
+              low=0.0),
+    Parameter('first_goal_at', 0.0, 'lockstep: the stream stops at this sim time (s) until the first '
+                                     'goal has come, which then starts on the next cycle (0: off)'))
+
+# a peer that leaves the graph: what follows for the arm
+PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
+                     'plant': 'sim time stopped'}
+
+
+class _Named(str, Enum):
+    def __str__(self):
+        return self.value
+
+    __format__ = str.__format__
+
+
+class GoalState(_Named):
+    IDLE = 'idle'
+    WAITING = 'waiting'          # at the gate, for the first goal
+    ACCEPTED = 'accepted'
+    EXECUTING = 'executing'      # its first sample is out
+    SUCCEEDED = 'succeeded'
+    ABORTED = 'aborted'
+    REJECTED = 'rejected'
+
+
+class Level(_Named):
+    INFO = 'info'                # a status: OK
+    ERROR = 'error'
+
+
+@dataclass(frozen=True)
+class Idle:
+    t_ns: int                    # an empty reference: no move at this instant
+
+
+@dataclass(frozen=True)
+class Sample:
+    t_ns: int                    # the instant the sample is for
+    index: int                   # into the trajectory's samples
+    trajectory: Trajectory
+
+
+@dataclass(frozen=True)
+class Status:
+    state: GoalState
+    level: Level
+    reason: str
+    values: Dict[str, str]       # further keys (goal_id, start_time, ...), as text
+    t_ns: Optional[int]          # sim time when it was said (None: no clock yet)
+
+
+@dataclass(frozen=True)
+class Log:
+    level: Level
+    text: str
+
+
+@dataclass
+class _Move:
+    trajectory: Trajectory
+    goal_id: str
+    peaks: dict
+    info: dict                   # the trajectory's info without arrays (status, log)
+    start_ns: Optional[int] = None     # None: to be scheduled at the next clock
+
+
+def check_frame(frame_id: str):
+    if frame_id not in ('', BASE_FRAME):
+        raise GoalRejected(f"frame_id {frame_id!r}: poses must be given in '{BASE_FRAME}'")
+
+
+class ReferenceStream:
+    def __init__(self, description, model, parameters):
+        """``parameters``: :data:`TRAJECTORY_PARAMETERS` validated (the node's values)."""
+        self.description, self.model = description, model
+        self.cartesian_method = parameters.cartesian_method
+        self.tolerance_m = parameters.bounded_deviation_tolerance
+        self.pose_duration = parameters.pose_duration
+        self.lead_cycles = parameters.lead_cycles
+        self.check_singularities = parameters.check_singularities
+        self.joint_names = description.joint_names
+        self.period = 1.0 / description.control.rate
+        self.period_ns = int(round(self.period * 1e9))
+        self.now_ns: Optional[int] = None       # last clock
+        self.setpoint = None                    # controller's hold position (its status)
+        self.controller_mode = 'unknown'
+        self.move: Optional[_Move] = None
+        self.next_index = 0                     # the active move's next sample
+        self.goal_count = 0
+        self.covered_ns: Optional[int] = None   # the latest instant the stream has covered
+        first_goal_at = parameters.first_goal_at
+        self.gate_ns = int(round(first_goal_at * 1e9 / self.period_ns)) * self.period_ns \
+            if first_goal_at > 0 else None      # closed until the first goal comes
+        self.gate_announced = False
+        self.peers_seen = set()                 # names of PEER_CONSEQUENCES seen on the graph
+        self._out = []
+
+    # --- inputs ------------------------------------------------------------------------
+    def initial_status(self) -> list:
+        self._status(GoalState.IDLE, Level.INFO, '')
+        return self._flush()
+
+    def take_clock(self, t_ns: int) -> list:
+        self.now_ns = t_ns
+        self._stream()
+        self._mark_idle()
+        return self._flush()
+
+    def take_controller_status(self, values: Mapping[str, str]) -> list:
+        self.controller_mode = values.get('mode', self.controller_mode)
+        if 'hold_position' in values:           # the setpoint a new move starts from
+            try:
+                self.setpoint = np.array(json.loads(values['hold_position']), dtype=float)
+            except ValueError:
+                pass
+        kind, reason = values.get('event_kind', ''), values.get('event_reason', '')
+        move = self.move
+        if move is None or move.start_ns is None:
+            return self._flush()
+        ours = values.get('move_id') == str(move.start_ns)
+        if kind == Event.FINISHED and ours:
+            self.move = None
+            self._status(GoalState.SUCCEEDED, Level.INFO, '', goal_id=move.goal_id)
+        elif kind == Event.STOPPED or (kind == Event.ABORTED and ours):
+            self.move = None                    # aborted: outside its tolerances, the controller holds
+            self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id)
+        return self._flush()
+
+    def check_peers(self, present: Mapping[str, bool]) -> list:
+        """``present``: for each name of :data:`PEER_CONSEQUENCES`, is it on the graph now."""
+        for name, consequence in PEER_CONSEQUENCES.items():
+            if present[name]:
+                self.peers_seen.add(name)
+                continue
+            if name not in self.peers_seen:
+                continue
+            self.peers_seen.discard(name)
+            when = f' at t = {self.now_ns * 1e-9:.4f} s' if self.now_ns is not None else ''
+            reason = f'the {name} left the graph (process ended){when}; {consequence}'
+            self._log(Level.ERROR, reason)
+            if self.move is not None:
+                goal_id = self.move.goal_id
+                self.move = None
+                self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=goal_id)
+            else:
+                self._status(GoalState.IDLE, Level.ERROR, reason)
+        return self._flush()
+
+    def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory]) -> list:
+        self.goal_count += 1
+        goal_id = f'{kind}-{self.goal_count}'
+        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
+        try:
+            q0 = self._start_state()
+            trajectory = plan(q0)
+            peaks = check_trajectory(self.model, trajectory, self.check_singularities)
+        except (GoalRejected, ValueError, KeyError) as exc:
+            reason = str(exc).strip('"\'')
+            self._log(Level.ERROR, f'goal {goal_id} rejected: {reason}')
+            self._status(GoalState.REJECTED, Level.ERROR, reason, goal_id=goal_id)
+            if gate is not None and self.now_ns is not None:
+                self._mark_idle()
+            return self._flush()
+        # planning took wall time while sim time ran on: the start is set at the next clock,
+        # or, the first goal behind a closed gate, on the cycle after the gate
+        self.move = _Move(trajectory, goal_id, peaks,
+                          {k: v for k, v in trajectory.info.items() if not isinstance(v, np.ndarray)})
+        self.next_index = 0
+        if gate is not None:
+            self._schedule(gate + self.period_ns)
+            self._stream()
+        return self._flush()
+
+    # --- goals from arrays (the node parses the messages) ----------------------------------
+    def plan_joint(self, q0, names, positions, times) -> Trajectory:
+        """``positions``: one list per point, in the order of ``names``; ``times``: s from start."""
+        names = list(names)
+        if sorted(names) != sorted(self.joint_names):
+            raise GoalRejected(f'joint goal: joint_names {names} must be exactly {self.joint_names}')
+        order = [names.index(n) for n in self.joint_names]
+        if not positions:
+            raise GoalRejected('joint goal: no points')
+        targets = []
+        for i, point in enumerate(positions):
+            if len(point) != len(names):
+                raise GoalRejected(f'joint goal: point {i} has {len(point)} positions, '
+                                   f'expected {len(names)}')
+            targets.append([point[j] for j in order])
+        return plan_joint_move(self.model, q0, targets, self.on_grid(times), self.period)
+
+    def plan_pose(self, q0, pose: np.ndarray) -> Trajectory:
+        """A tool pose (4x4, base frame) reached in ``pose_duration``."""
+        return plan_cartesian_move(self.model, q0, [pose], [self.on_grid([self.pose_duration])[0]],
+                                   self.period, self.cartesian_method, self.tolerance_m)
+
+    def plan_cartesian(self, q0, poses, times) -> Trajectory:
+        """Tool poses (4x4, base frame) at ``times`` (s from start)."""
+        if not poses:
+            raise GoalRejected('Cartesian goal: no points')
+        method = self.cartesian_method if len(poses) == 1 else 'ik'
+        return plan_cartesian_move(self.model, q0, poses, self.on_grid(times), self.period,
+                                   method, self.tolerance_m)
+
+    def plan_named(self, q0, name: str) -> Trajectory:
+        return plan_named_move(self.model, self.description.move(name), q0, self.period)
+
+    def on_grid(self, times) -> list:
+        """Round times up to the controller period (a move ends on a cycle)."""
+        return [np.ceil(t / self.period - 1e-6) * self.period for t in times]
+
+    # --- what happens when ---------------------------------------------------------------
+    def _start_state(self) -> np.ndarray:
+        if self.now_ns is None or self.setpoint is None:
+            raise GoalRejected('the graph is not running yet (no /clock or no controller state)')
+        if self.move is not None:
+            raise GoalRejected(f'a move is active (goal {self.move.goal_id}); wait for its end')
+        if self.controller_mode == Mode.STOPPED:
+            raise GoalRejected('the controller has stopped after a fault; reset the boards first')
+        return self.setpoint.copy()
+
+    def _schedule(self, start_ns: Optional[int] = None):
+        """The move's first instant: given (the gate), or the first the stream has not covered,
+        at least ``lead_cycles + 1`` cycles after the clock."""
+        move = self.move
+        if start_ns is None:
+            start_ns = (self.now_ns // self.period_ns + self.lead_cycles + 1) * self.period_ns
+            if self.covered_ns is not None:
+                start_ns = max(start_ns, self.covered_ns + self.period_ns)
+        move.start_ns = start_ns
+        trajectory = move.trajectory
+        self._log(Level.INFO, f'goal {move.goal_id} accepted: {trajectory.kind} move of '
+                              f'{trajectory.duration:g} s from t = {start_ns * 1e-9:.4f} s {move.info}')
+        self._status(GoalState.ACCEPTED, Level.INFO, '', goal_id=move.goal_id,
+                     start_time=f'{start_ns * 1e-9:.4f}', duration=f'{trajectory.duration:g}',
+                     kind=trajectory.kind, peak_torque=np.round(move.peaks['peak_torque'], 1).tolist(),
+                     **move.info)
+
+    def _mark_idle(self, up_to: Optional[int] = None):
+        """An empty reference for every instant up to the horizon (or ``up_to``) that no
+        sample covers. A closed gate caps the horizon."""
+        horizon = self.now_ns + self.lead_cycles * self.period_ns if up_to is None else up_to
+        if self.gate_ns is not None:
+            horizon = min(horizon, self.gate_ns)
+        t = self.now_ns if self.covered_ns is None else self.covered_ns + self.period_ns
+        while t <= horizon:
+            self._out.append(Idle(t))
+            t += self.period_ns
+        self.covered_ns = horizon if self.covered_ns is None else max(self.covered_ns, horizon)
+        if self.gate_ns is not None and self.covered_ns >= self.gate_ns and not self.gate_announced:
+            self.gate_announced = True    # latched: a launcher that missed the last clocks knows
+            self._status(GoalState.WAITING, Level.INFO,
+                         f'for the first goal: the stream waits at t = {self.gate_ns * 1e-9:.4f} s')
+
+    def _stream(self):
+        """The active move's samples up to the horizon."""
+        if self.move is None or self.now_ns is None:
+            return
+        if self.move.start_ns is None:
+            self._schedule()
+        move = self.move
+        horizon = self.now_ns + self.lead_cycles * self.period_ns
+        while self.next_index < len(move.trajectory):
+            k = self.next_index
+            t = move.start_ns + k * self.period_ns
+            if t > horizon:
+                break
+            if k == 0:
+                self._mark_idle(t - self.period_ns)    # the stream stays contiguous up to the start
+            self._out.append(Sample(t, k, move.trajectory))
+            self.covered_ns = t if self.covered_ns is None else max(self.covered_ns, t)
+            if k == 0:
+                self._status(GoalState.EXECUTING, Level.INFO, '', goal_id=move.goal_id)
+            self.next_index += 1
+
+    # --- outputs -------------------------------------------------------------------------
+    def _status(self, state: GoalState, level: Level, reason: str, **values):
+        self._out.append(Status(state, level, reason, {k: str(v) for k, v in values.items()},
+                                self.now_ns))
+
+    def _log(self, level: Level, text: str):
+        self._out.append(Log(level, text))
+
+    def _flush(self) -> list:
+        out, self._out = self._out, []
+        return out
