@@ -88,6 +88,16 @@ def test_the_first_goal_behind_the_gate_starts_on_the_cycle_after_it(model):
     assert _covered(out) == [k * P for k in range(21, 70 + LEAD + 1)]
 
 
+def test_the_instants_before_a_start_ahead_of_the_stream_are_covered_first(model):
+    s = _stream(model, first_goal_at=0.05)
+    _holding(s)
+    out = _ticks(s, 0, 4)                                     # the stream has reached 8 of 20
+    out += s.take_goal('joint', _small_move(s))               # starts at 21, after the gate
+    out += s.take_clock(30 * P)                               # sim time skipped ahead
+    assert _covered(out) == [k * P for k in range(0, 30 + LEAD + 1)]
+    assert all(isinstance(r, Idle) == (r.t_ns <= GATE) for r in out if isinstance(r, (Idle, Sample)))
+
+
 def test_a_rejected_first_goal_still_opens_the_gate(model):
     s = _stream(model, first_goal_at=0.05)
     _holding(s)
