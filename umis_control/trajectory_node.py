@@ -114,8 +114,10 @@ class TrajectoryNode(Node):
                 self.pub_ref.publish(self.idle_ref)
             elif isinstance(r, Sample):
                 self._publish_sample(r)
+            elif isinstance(r, Log) and r.level is Level.ERROR:   # one call site per severity (rclpy)
+                self.get_logger().error(r.text)
             elif isinstance(r, Log):
-                (self.get_logger().error if r.level is Level.ERROR else self.get_logger().info)(r.text)
+                self.get_logger().info(r.text)
             else:
                 self._publish_status(r)
 
