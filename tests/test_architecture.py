@@ -6,8 +6,8 @@ CORES = ['umis_control.model', 'umis_control.model.payload', 'umis_control.traje
          'umis_control.control', 'umis_control.control.cycle', 'umis_control.control.plausibility',
          'umis_control.analysis', 'umis_control.graph_spec', 'umis_sim.plant', 'umis_sim.board',
          'umis_sim.board_cycle', 'umis_sim.lockstep', 'umis_sim.injection', 'umis_sim.closed_loop',
-         'umis_sim.recorder', 'umis_sim.replay', 'umis_msgs_py.names', 'umis_msgs_py.isolation',
-         'umis_msgs_py.liveness', 'umis_msgs_py.bag']
+         'umis_sim.recorder', 'umis_sim.recording_session', 'umis_sim.replay', 'umis_msgs_py.names',
+         'umis_msgs_py.isolation', 'umis_msgs_py.liveness', 'umis_msgs_py.bag']
 ROS = ['rclpy', 'sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'geometry_msgs', 'trajectory_msgs',
        'rosgraph_msgs', 'builtin_interfaces', 'std_srvs', 'rcl_interfaces']
 
