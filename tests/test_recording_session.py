@@ -30,14 +30,15 @@ def joint_states(k: int) -> bytes:
 
 
 class Harness:
-    """A session on a file in tmp_path, its log lines, stops, wall and monotonic clocks."""
+    """A session on a file in tmp_path, the progress it publishes, its log lines and stops, its
+    wall and monotonic clocks."""
 
     def __init__(self, tmp_path, sim=True, writer=None, early_limit=20000, name='run.mcap', **params):
         self.path = str(tmp_path / name)
-        self.lines, self.stops, self.now, self.wall = [], [], 0.0, 42
+        self.published, self.lines, self.stops, self.now, self.wall = [], [], [], 0.0, 42
         self.session = RecordingSession(
             RECORDER_PARAMETERS.validate({'output': self.path, **params}), sim,
-            log=lambda level, text: self.lines.append((level, text)), stop=lambda: self.stops.append(True),
+            on_progress=self.published.append, log=lambda level, text: self.lines.append((level, text)), stop=lambda: self.stops.append(True),
             writer=writer(self.path) if writer else None, early_limit=early_limit,
             wall_ns=lambda: self.wall, monotonic=lambda: self.now)
 
@@ -195,14 +196,21 @@ def test_wall_time_is_the_log_time_without_sim_time(tmp_path):
 def test_progress_waits_for_every_present_topic(h):
     clock = h.add(CLOCK, 'rosgraph_msgs/msg/Clock')
     js = h.add()
-    assert [clock(clock_bytes(k * P)) for k in range(4)] == [None] * 4      # /umis/plant/... not yet
-    assert js(joint_states(0)) == 0
-    assert js(joint_states(1)) == P
-    assert clock(clock_bytes(4 * P)) is None                                # the laggard is js
-    assert js(joint_states(2)) == 2 * P
-    assert h.session.poll({CLOCK: True, JS: True}) == []
-    assert h.session.poll({CLOCK: True, JS: False}) == [4 * P]              # js left: the clock alone
-    assert clock(clock_bytes(5 * P)) == 5 * P
+    for k in range(4):
+        clock(clock_bytes(k * P))
+    assert h.published == []                                  # /umis/plant/joint_states: nothing yet
+    js(joint_states(0))
+    js(joint_states(1))
+    assert h.published == [0, P]
+    clock(clock_bytes(4 * P))
+    assert h.published == [0, P]                              # the laggard is the joint states
+    js(joint_states(2))
+    h.session.poll({CLOCK: True, JS: True})
+    assert h.published == [0, P, 2 * P]
+    h.session.poll({CLOCK: True, JS: False})                  # they left: the clock alone
+    assert h.published[-1] == 4 * P
+    clock(clock_bytes(5 * P))
+    assert h.published[-1] == 5 * P
     assert h.session.counts()['progress'] == {'topics': [CLOCK, JS], 'last': 5 * P / 1e9}
 
 

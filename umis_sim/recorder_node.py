@@ -63,7 +63,8 @@ class RecorderNode(Node):
         params = declare_schema(self, RECORDER_PARAMETERS)
         try:
             self.session = RecordingSession(params, self.get_parameter('use_sim_time').value,
-                                            log=self._log, stop=rclpy.try_shutdown)
+                                            on_progress=self._publish_progress, log=self._log,
+                                            stop=rclpy.try_shutdown)
         except RecordingError as exc:
             raise StartupError(str(exc)) from None
         self.writer = self.session.writer
@@ -90,9 +91,7 @@ class RecorderNode(Node):
             what = self.session.consider(topic, types)
             if what is not None:
                 self._subscribe(topic, types[0], what == CLOCK_ONLY)
-        present = {t: self.count_publishers(t) > 0 for t in self.session.progress.slots}
-        for value in self.session.poll(present):
-            self._publish_progress(value)
+        self.session.poll({t: self.count_publishers(t) > 0 for t in self.session.progress.slots})
 
     def _subscribe(self, topic: str, type_name: str, clock_only: bool):
         pubs = self.get_publishers_info_by_topic(topic)
@@ -111,27 +110,15 @@ class RecorderNode(Node):
                                            [str(getattr(p, 'topic_type_hash', '')) for p in pubs])
         if taken is None:
             return
-        callback = self._publishing(taken.receive) if taken.progress else taken.receive
+        if taken.progress and self.pub_progress is None:   # no progress topic: nobody held back
+            self.pub_progress = self.create_publisher(ClockMessage, T.RECORDER_PROGRESS, PROGRESS_QOS)
         policy = taken.policy
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                          reliability=ReliabilityPolicy.RELIABLE if policy['reliability'] == 'reliable'
                          else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if policy['durability'] == 'transient_local'
                          else DurabilityPolicy.VOLATILE)
-        self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
-
-    def _publishing(self, receive):
-        """The callback of a progress topic: the session's receiver, then the value it returns
-        published (the publisher made with the first such topic: none, nobody held back)."""
-        if self.pub_progress is None:
-            self.pub_progress = self.create_publisher(ClockMessage, T.RECORDER_PROGRESS, PROGRESS_QOS)
-        publish = self._publish_progress
-
-        def callback(data):
-            value = receive(data)
-            if value is not None:
-                publish(value)
-        return callback
+        self.subscriptions_by_topic[topic] = self.create_subscription(cls, topic, taken.receive, qos, raw=True)
 
     def _publish_progress(self, value: int):
         msg = self.progress_msg

@@ -6,13 +6,14 @@ graph for topics and publishers, and hands the answers to a :class:`RecordingSes
 - :meth:`RecordingSession.consider` says what to do with a topic seen for the first time
   (record it, take the log time from it, or nothing); :meth:`RecordingSession.add_topic` and
   :meth:`RecordingSession.add_clock` return the QoS to ask for and the callable that takes each
-  message's raw CDR bytes (it returns the progress value to publish, or None).
-- :meth:`RecordingSession.poll` (each discovery period) returns the progress values due to
-  topics that left or came back, and writes the gap lines held back by the throttle.
+  message's raw CDR bytes (the subscription's callback as it is: nothing in between).
+- :meth:`RecordingSession.poll` (each discovery period) tells which progress topics have
+  publishers, and writes the gap lines held back by the throttle.
 - :meth:`RecordingSession.finish` closes the file and returns the counts and the exit lines.
 
-The session reports through two hooks: ``log(level, text)`` (level 'info', 'warn' or 'error')
-and ``stop()`` (the file takes no more: the node shuts down). Log times are ns: the last /clock
+The session reports through three hooks: ``on_progress(ns)`` (the value to publish on
+/umis/recorder/progress), ``log(level, text)`` (level 'info', 'warn' or 'error') and ``stop()``
+(the file takes no more: the node shuts down). Log times are ns: the last /clock
 (sim time) or the wall clock (``time.time_ns``).
 
 Gaps: on the ``periodic_topics`` (one message per ``cycle_period`` of sim time, stamped with
@@ -128,7 +129,7 @@ def topic_set(values):
 class Subscribed(NamedTuple):
     """A topic taken: the QoS to ask for, the per-message callable, whether it feeds progress."""
     policy: dict                 # {'reliability': ..., 'durability': ...}
-    receive: Callable            # receive(data) -> progress value (ns) to publish, or None
+    receive: Callable            # receive(data): one message's raw CDR bytes
     progress: bool
 
 
@@ -141,10 +142,12 @@ class RecordingSession:
     """What one recorder run decides and counts; ``params``: :data:`RECORDER_PARAMETERS`
     validated. ``writer`` defaults to a :class:`RecordingWriter` on ``params.output``."""
 
-    def __init__(self, params, sim_time: bool, log: Callable = lambda level, text: None,
-                 stop: Callable = lambda: None, writer=None, early_limit: int = EARLY_LIMIT,
+    def __init__(self, params, sim_time: bool, on_progress: Callable = lambda ns: None,
+                 log: Callable = lambda level, text: None, stop: Callable = lambda: None,
+                 writer=None, early_limit: int = EARLY_LIMIT,
                  wall_ns: Callable = time.time_ns, monotonic: Callable = time.monotonic):
         self.params, self.sim_time, self.log, self.stop = params, bool(sim_time), log, stop
+        self.on_progress = on_progress
         self.early_limit, self.wall_ns, self.monotonic = early_limit, wall_ns, monotonic
         self.period_ns = int(round(params.cycle_period * 1e9))
         self.periodic = topic_set(params.periodic_topics)
@@ -235,16 +238,14 @@ class RecordingSession:
         self.log('info', f'recording {topic} [{type_name}]' + (f' ({", ".join(checks)})' if checks else ''))
         return Subscribed(subscription_policy(offered), receive, slot is not None)
 
-    def poll(self, present: dict) -> list:
-        """Each discovery period: ``present`` {progress topic: has publishers}; returns the
-        progress values to publish (a topic without publishers holds nobody back)."""
-        values = []
+    def poll(self, present: dict):
+        """Each discovery period: ``present`` {progress topic: has publishers}; the progress is
+        published if that moves it (a topic without publishers holds nobody back)."""
         for topic in self.progress.slots:
             value = self.progress.set_present(topic, present.get(topic, True))
             if value is not None:
-                values.append(value)
+                self.on_progress(value)
         self.log_gaps()
-        return values
 
     def _is_periodic(self, topic: str) -> bool:
         return default_periodic(topic) if self.periodic is None else topic in self.periodic
@@ -272,6 +273,7 @@ class RecordingSession:
     def _receiver(self, topic, info, read, gaps, slot):
         counter = self.counters.setdefault(topic, TopicCounter())
         writer, sim, wall_ns, progress = self.writer, self.sim_time, self.wall_ns, self.progress
+        publish = self.on_progress
         is_clock = topic == N.CLOCK and sim
         track = read is not None and (gaps is not None or slot is not None)
 
@@ -282,7 +284,6 @@ class RecordingSession:
             if is_clock:
                 self.take_clock(data)
             counter.received += 1
-            value = None
             if track:
                 instant = read(data)
                 if instant is None:
@@ -293,22 +294,23 @@ class RecordingSession:
                         self._gap_found(topic, gaps)
                     if slot is not None:
                         value = progress.update(slot, instant)
+                        if value is not None:
+                            publish(value)
             if sim:
                 log_time = self.now_ns
                 if log_time is None:               # before the first /clock: kept until it comes
                     self._early(info, counter, data)
-                    return value
+                    return
             else:
                 log_time = wall_ns()
             if self.failed is not None:            # the file takes no more: counted, not written
-                return value
+                return
             try:
                 writer.write(info, log_time, log_time, data)
             except _WRITE_ERRORS as exc:
                 self._fail(exc)
-                return value
+                return
             counter.written += 1
-            return value
         return receive
 
     def take_clock(self, data):
