@@ -38,7 +38,8 @@ class Harness:
         self.published, self.lines, self.stops, self.now, self.wall = [], [], [], 0.0, 42
         self.session = RecordingSession(
             RECORDER_PARAMETERS.validate({'output': self.path, **params}), sim,
-            on_progress=self.published.append, log=lambda level, text: self.lines.append((level, text)), stop=lambda: self.stops.append(True),
+            on_progress=self.published.append, log=lambda level, text: self.lines.append((level, text)),
+            stop=lambda: self.stops.append(True),
             writer=writer(self.path) if writer else None, early_limit=early_limit,
             wall_ns=lambda: self.wall, monotonic=lambda: self.now)
 

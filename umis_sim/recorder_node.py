@@ -3,10 +3,11 @@
 Subscriptions are raw (the CDR bytes as DDS delivers them), one per topic, made as topics
 appear (checked every ``discovery_period`` wall seconds). Log time is the graph's sim time
 (the last /clock) when ``use_sim_time`` is true, else the wall clock; publish time is the
-log time (as rosbag2 up to Iron: no message info in the callbacks). Chunks are closed and flushed every ``flush_period`` wall seconds
-(at most 1 s: what a SIGKILL can lose). SIGINT/SIGTERM finish the file. At exit the counts
-(received and written, per topic) go to the log, into the file as
-the metadata record ``umis_recorder``, and to ``report`` (JSON) if given. A message the
+log time (as rosbag2 up to Iron: the callbacks get no message info). Chunks are closed and
+flushed every ``flush_period`` wall seconds (at most 1 s: what a SIGKILL can lose).
+SIGINT/SIGTERM finish the file. At exit the counts (received and written, per topic) go to
+the log, into the file as the metadata record ``umis_recorder``, and to ``report`` (JSON) if
+given. A message the
 recorder's subscription queue had to drop shows as received < published: compare the counts
 with the publishers' (the tests and ``bench/bench_recorder.py`` do).
 

@@ -199,8 +199,7 @@ class RecordingSession:
     def add_clock(self, offered: list) -> Subscribed:
         """The /clock of the log time, not recorded."""
         self.taken.add(N.CLOCK)
-        take = self.take_clock
-        return Subscribed(subscription_policy(offered), take, False)
+        return Subscribed(subscription_policy(offered), self.take_clock, False)
 
     def add_topic(self, topic: str, type_name: str, offered: list, hashes=()) -> Optional[Subscribed]:
         """A topic to record, with its publishers' QoS offers (``bag.qos.profile`` dicts) and
