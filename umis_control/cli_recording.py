@@ -6,7 +6,6 @@ overwritten.
 """
 from __future__ import annotations
 
-import json
 import os
 import sys
 

@@ -23,6 +23,7 @@ from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare_schema
+from umis_msgs_py.runner import log
 from umis_sim.plant import Plant
 from umis_sim.plant_loop import PLANT_PARAMETERS, PlantLoop, plant_options
 
@@ -75,7 +76,7 @@ class PlantNode(Node):
         return rclpy.ok()
 
     def log(self, level: str, text: str):
-        getattr(self.get_logger(), level)(text)
+        log(self.get_logger(), level, text)
 
     def board_alive(self, axis: int) -> bool:        # the middleware's graph, never a timeout
         return (self.count_publishers(topics.board_drive_topic(axis)) > 0

@@ -69,7 +69,7 @@ def urdf_string(description: RobotDescription, payload_mass: float = 0.0) -> str
     if not (payload_mass >= 0.0 and math.isfinite(payload_mass)):
         raise ValueError(f'payload_mass: must be a finite non-negative mass, got {payload_mass!r}')
     names = dh_frame_link_names(description)
-    out = [f'<?xml version="1.0"?>',
+    out = ['<?xml version="1.0"?>',
            f'<!-- Generated from {description.source} by umis_control.model.urdf: do not edit. -->',
            f'<robot name={quoteattr(description.name)}>',
            '<material name="joint"><color rgba="0.9 0.5 0.1 1"/></material>',

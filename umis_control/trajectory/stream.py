@@ -31,9 +31,9 @@ for an instant), :class:`Sample` (sample ``index`` of a move for an instant), :c
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
-from typing import Callable, Dict, List, Mapping, Optional
+from typing import Callable, Dict, Mapping, Optional
 
 import numpy as np
 
