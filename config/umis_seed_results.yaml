@@ -19,3 +19,8 @@ table_10_4:                       # max tool tracking error during the move
 table_9_1:                        # simulation: max X deviation on the reference move (m)
   response_time: 1.07e-3
   hand_tuned: 1.19e-4
+section_3_4:                      # the reference pose: tool pose (3.90) and its joints (3.91)
+  pose_3_90: [-0.5890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140]     # x, y, z (m), phi, theta, psi (rad)
+  joints_3_91: [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]
+table_8_1:                        # the reference move's end pose (x, y, z, phi, theta, psi)
+  end_pose: [-0.7890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140]

@@ -22,13 +22,6 @@ EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
 EXIT_GRAPH = 4          # the graph did not start or a node died
 
-# Seed 001 section 3.4 and tables 8.1 / 10.1: the reference pose and its joints.
-REFERENCE_POSE = (-0.5890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140)   # (3.90)
-REFERENCE_JOINTS = (2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645)   # (3.91)
-REFERENCE_END_POSE = (-0.7890, 0.0280, 0.6390, -1.0070, -1.5190, -2.6140)   # table 8.1
-REFERENCE_END_JOINTS = (3.0355, 1.6388, -0.6859, -0.1032, 2.4934, 1.6193)  # table 10.1
-
-
 class CliError(Exception):
     def __init__(self, message: str, code: int = EXIT_BAD_INPUT):
         self.code = code
@@ -126,19 +119,23 @@ def cmd_urdf(args) -> int:
 
 
 def reference_report(model) -> dict:
-    """The model's answers for the seed's reference pose (section 3.4, tables 8.1, 10.1)."""
-    fk = pose_to_xyz_euler(tool_pose(model, REFERENCE_JOINTS))
-    fk_end = pose_to_xyz_euler(tool_pose(model, REFERENCE_END_JOINTS))
-    solutions = inverse_kinematics(model, pose_from_xyz_euler(*REFERENCE_POSE))
-    best = min(solutions, key=lambda s: float(np.max(np.abs(s.q - REFERENCE_JOINTS))))
+    """The model's answers for the seed's reference pose (section 3.4, tables 8.1, 10.1; the
+    figures from config/umis_seed_results.yaml)."""
+    from umis_control.analysis import load_seed_results
+    seed = load_seed_results()
+    pose_3_90, joints_3_91 = seed['section_3_4']['pose_3_90'], np.array(seed['section_3_4']['joints_3_91'])
+    fk = pose_to_xyz_euler(tool_pose(model, joints_3_91))
+    fk_end = pose_to_xyz_euler(tool_pose(model, np.array(seed['table_10_1']['final'])))
+    solutions = inverse_kinematics(model, pose_from_xyz_euler(*pose_3_90))
+    best = min(solutions, key=lambda s: float(np.max(np.abs(s.q - joints_3_91))))
     return {
-        'fk_of_3_91': {'ours': _pose_dict(fk), 'seed_3_90': dict(zip(fk._fields, REFERENCE_POSE))},
+        'fk_of_3_91': {'ours': _pose_dict(fk), 'seed_3_90': dict(zip(fk._fields, pose_3_90))},
         'fk_of_table_10_1': {'ours': _pose_dict(fk_end),
-                             'seed_table_8_1': dict(zip(fk._fields, REFERENCE_END_POSE))},
+                             'seed_table_8_1': dict(zip(fk._fields, seed['table_8_1']['end_pose']))},
         'ik_of_3_90': {'solutions': [_solution_dict(model, s) for s in solutions],
-                       'seed_3_91': list(REFERENCE_JOINTS),
+                       'seed_3_91': joints_3_91.tolist(),
                        'closest_to_seed': best.q.tolist(),
-                       'max_difference_to_seed': float(np.max(np.abs(best.q - REFERENCE_JOINTS)))},
+                       'max_difference_to_seed': float(np.max(np.abs(best.q - joints_3_91)))},
     }
 
 

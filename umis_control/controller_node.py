@@ -22,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from umis_control.control import ReferenceSample
 from umis_control.control.controller_setup import CONTROLLER_PARAMETERS, build_controller, status_report
-from umis_control.model import DescriptionError, forward_kinematics, load_description
+from umis_control.model import DescriptionError, load_description, tool_pose
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare_schema
@@ -149,7 +149,7 @@ class ControllerNode(Node):
             self.error_msg.velocity = result.error_rate.tolist()
             self.pub_error.publish(self.error_msg)
             self.tool_msg.header.stamp = stamp
-            topics.set_pose(self.tool_msg.pose, forward_kinematics(self.model, out.q)[-1])
+            topics.set_pose(self.tool_msg.pose, tool_pose(self.model, out.q))
             self.pub_tool.publish(self.tool_msg)
         if result.event or self.core.cycles % self.status_every == 1:
             self.report(result, out.t_ns)

@@ -17,7 +17,7 @@ from umis_control.control import ReferenceSample, build_law
 from umis_control.control.cycle import ControllerCycle
 from umis_control.control.supervisor import Tolerances
 from umis_control.model.payload import with_payload
-from umis_control.model import RobotDescription, forward_kinematics, gravity_torque
+from umis_control.model import RobotDescription, gravity_torque, tool_pose
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
 from umis_sim.board import BoardConfig, JointBoard
@@ -79,7 +79,7 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             period=period, max_data_age=description.control.max_data_age, lockstep=True,
             tolerances=Tolerances.from_settings(description.control),
             encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
-            tool_position=lambda q: forward_kinematics(model, q)[-1][:3, 3],
+            tool_position=lambda q: tool_pose(model, q)[:3, 3],
             gravity=lambda q: gravity_torque(model, q))
         period_ns = int(round(period * 1e9))
         end_ns = int(round(start_time / period)) * period_ns + int(round(trajectory.duration * 1e9))
@@ -114,9 +114,9 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             rec['qm'].append(q_m)
             rec['qd'].append(result.q_desired.copy())
             rec['tau'].append(result.effort.copy())
-            rec['pt'].append(forward_kinematics(model, q_true)[-1][:3, 3].copy())
+            rec['pt'].append(tool_pose(model, q_true)[:3, 3].copy())
             rec['pd'].append(trajectory.tool_poses[i][:3, 3].copy() if ref is not None
-                             else forward_kinematics(model, result.q_desired)[-1][:3, 3].copy())
+                             else tool_pose(model, result.q_desired)[:3, 3].copy())
             rec['trk'].append(ref is not None)
             rec['mode'].append(result.mode)
             if result.event:

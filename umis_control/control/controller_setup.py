@@ -14,7 +14,7 @@ import numpy as np
 
 from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
 
-from . import FRICTION_COMPENSATIONS, GAINS, LAWS, Event, Mode, build_law
+from . import FRICTION_COMPENSATIONS, GAINS, LAWS, Event, FrictionVelocity, Mode, build_law, choice_values
 from .cycle import ControllerCycle
 from .supervisor import Tolerances
 
@@ -28,8 +28,8 @@ CONTROLLER_PARAMETERS = ParameterSchema(
     Parameter('friction_compensation', 'coulomb',
               f'friction term F of the law: {", ".join(FRICTION_COMPENSATIONS)}',
               choices=tuple(FRICTION_COMPENSATIONS)),
-    Parameter('friction_velocity', 'desired', "velocity whose sign F uses: 'desired' or 'measured'",
-              choices=('desired', 'measured')),
+    Parameter('friction_velocity', 'desired', 'velocity whose sign F uses: '
+              f'{", ".join(choice_values(FrictionVelocity))}', choices=choice_values(FrictionVelocity)),
     Parameter('mode', 'lockstep', "'lockstep' (wait for due reference samples) or 'realtime'",
               choices=MODES),
     Parameter('max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)',
@@ -49,7 +49,7 @@ class Controller:
 def build_controller(p, description) -> Controller:
     """The controller's cycle from validated parameters ``p`` and the description; raises
     ValueError (or KeyError) naming what is wrong."""
-    from umis_control.model import forward_kinematics, gravity_torque
+    from umis_control.model import gravity_torque, tool_pose
     from umis_control.model.payload import with_payload
     from umis_control.model.robot import RobotModel
     model = RobotModel.from_description(with_payload(description, p.payload_mass))
@@ -65,14 +65,14 @@ def build_controller(p, description) -> Controller:
     # which real-time mode's 10 ms watchdog needs
     zero = np.zeros(model.dof)
     warm.torque(q0, zero, q0, zero, zero)
-    forward_kinematics(model, q0)
+    tool_pose(model, q0)
     gravity_torque(model, q0)
     cycle = ControllerCycle(
         model, make_law, period=period,
         max_data_age=p.max_data_age or description.control.max_data_age,
         lockstep=p.mode == 'lockstep', tolerances=Tolerances.from_settings(description.control),
         encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
-        tool_position=lambda x: forward_kinematics(model, x)[-1][:3, 3],
+        tool_position=lambda x: tool_pose(model, x)[:3, 3],
         gravity=lambda x: gravity_torque(model, x))
     return Controller(cycle, model, int(round(description.control.rate)),
                       f'{p.law} ({p.gains} gains, friction compensation {p.friction_compensation}) '
