@@ -27,6 +27,10 @@ class FakePlant:
         self.q = self.q + 1e-3 * np.asarray(efforts)
         return SimpleNamespace(positions=self.q.copy(), velocities=np.zeros(2), efforts=np.array(efforts))
 
+    def step_cycle(self, efforts, brakes):
+        rows = [self.step(e, b) for e, b in zip(efforts, brakes)]
+        return tuple(np.array([getattr(r, k) for r in rows]) for k in ('positions', 'velocities', 'efforts'))
+
 
 class Ports:
     """The graph, scripted: ``on_spin(ports)`` runs at every spin (the peers' callbacks)."""

@@ -91,6 +91,7 @@ class JointBoard:
 
     def __init__(self, config: BoardConfig):
         self.config = config
+        self._resolution = config.resolution       # rad per count
         self.state = BoardState.DISABLED
         self.fault_reason = ''
         self._history = deque(maxlen=VELOCITY_WINDOW + 1)   # quantised positions
@@ -106,7 +107,7 @@ class JointBoard:
 
     # --- encoder side -------------------------------------------------------------------
     def quantise(self, position: float) -> float:
-        res = self.config.resolution
+        res = self._resolution
         return round(position / res) * res
 
     def process_samples(self, positions, true_velocities) -> BoardReport:
@@ -115,14 +116,16 @@ class JointBoard:
         With a phase offset of m periods the board reports the sample m periods old.
         """
         cfg = self.config
+        res = self._resolution
+        append = self._history.append
         reported_index = len(positions) - 1 - cfg.phase_offset
         report_pos = report_vel = 0.0
-        for k, (pos, vel) in enumerate(zip(positions, true_velocities)):
-            measured = self.quantise(pos)
-            self._history.append(measured)
+        for k in range(len(positions)):
+            measured = round(positions[k] / res) * res           # quantise(), inlined
+            append(measured)
             if k == reported_index:
                 if cfg.ideal_sensing:
-                    report_pos, report_vel = pos, vel
+                    report_pos, report_vel = positions[k], true_velocities[k]
                 else:
                     report_pos, report_vel = measured, self._velocity_estimate()
         return BoardReport(report_pos, report_vel, self._last_effort, self.state)
@@ -185,7 +188,16 @@ class JointBoard:
             if age > cfg.periods_per_cycle * cfg.servo_period + 1e-9:
                 self.stale_cycles += 1
                 self.max_command_age = max(self.max_command_age, age)
-        for p in range(cfg.periods_per_cycle):
+        n = cfg.periods_per_cycle
+        if (self.state is BoardState.ENABLED and cfg.phase_offset == 0
+                and cycle_start + (n - 1) * cfg.servo_period - self._command_time
+                <= cfg.watchdog_timeout + 1e-9):
+            # the common case, the loop below without a trip: one command, clamped, n periods
+            effort = max(-cfg.effort_limit, min(cfg.effort_limit, self._command))
+            self._previous_command = self._command
+            self._last_effort = effort
+            return CycleOutput((effort,) * n, (False,) * n)
+        for p in range(n):
             t = cycle_start + p * cfg.servo_period
             if self.state is BoardState.ENABLED and \
                     t - self._command_time > cfg.watchdog_timeout + 1e-9:

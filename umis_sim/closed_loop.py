@@ -92,7 +92,8 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         for k in range(n_cycles):
             t_ns = k * period_ns
             t = t_ns * 1e-9
-            frames = [bc.frame(k, t, pos[:, i], vel[:, i]) for i, bc in enumerate(bus)]
+            pos_by_axis, vel_by_axis = pos.T.tolist(), vel.T.tolist()     # as the frame's slices
+            frames = [bc.frame(k, t, pos_by_axis[i], vel_by_axis[i]) for i, bc in enumerate(bus)]
             reports = [report for report, _, _ in frames]
             drives = [drive for _, drive, _ in frames]
             q_m = np.array([r.position for r in reports])

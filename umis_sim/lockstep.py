@@ -21,12 +21,7 @@ __all__ = ['DriveCollector', 'recorder_due', 'integrate_cycle']
 def integrate_cycle(plant, efforts, brakes):
     """Step the plant through the servo periods of one cycle (rows of ``efforts``/``brakes``);
     the encoder samples of the cycle: (positions, velocities, efforts), one row per period."""
-    n, dof = efforts.shape
-    pos, vel, eff = (np.empty((n, dof)) for _ in range(3))
-    for p in range(n):
-        s = plant.step(efforts[p], brakes[p])
-        pos[p], vel[p], eff[p] = s.positions, s.velocities, s.efforts
-    return pos, vel, eff
+    return plant.step_cycle(efforts, brakes)
 
 
 class DriveCollector:

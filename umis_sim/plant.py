@@ -16,10 +16,9 @@ Options a user expects are in :class:`PlantOptions`.
 """
 from __future__ import annotations
 
-import math
 import os
 import tempfile
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -27,6 +26,8 @@ import numpy as np
 from umis_control.model.description import RobotDescription
 from umis_control.model.perturbation import perturb_description
 from umis_control.model.urdf import write_urdf
+
+from ._plant_kernels import motor_targets
 
 __all__ = ['PlantOptions', 'PlantState', 'Plant']
 
@@ -111,6 +112,9 @@ class Plant:
         self.step_count = 0
         self._efforts = np.zeros(n)
         self._brakes = np.zeros(n, dtype=bool)
+        self._no_brakes = np.zeros(n, dtype=bool)
+        self._target, self._force = np.zeros(n), np.zeros(n)
+        self.read()
 
     @property
     def time(self) -> float:
@@ -120,38 +124,25 @@ class Plant:
         states = self._pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
         q = np.fromiter((s[0] for s in states), float, self.dof)
         qd = np.fromiter((s[1] for s in states), float, self.dof)
-        return PlantState(self.time, q, qd, self._efforts.copy())
+        self._q, self._qd = q, qd
+        return PlantState(self.time, q.copy(), qd.copy(), self._efforts.copy())
 
     def _motor_targets(self, q: np.ndarray, qd: np.ndarray, brakes: np.ndarray):
         """(target velocity, max force) per joint: brake, limit stop, or friction."""
-        k = self._friction
-        moving_neg = qd < 0.0
-        force = np.where(moving_neg, k[:, 1] + k[:, 3] * -qd, k[:, 0] + k[:, 2] * qd)
-        target = np.zeros(self.dof)
         opt = self.options
-        # one-sided stops: past a limit and not already returning faster than the stop would
-        back_from_upper = -opt.stop_stiffness * (q - self._upper)
-        back_from_lower = opt.stop_stiffness * (self._lower - q)
-        above = (q > self._upper) & (qd > back_from_upper)
-        below = (q < self._lower) & (qd < back_from_lower)
-        target = np.where(above, back_from_upper, target)
-        target = np.where(below, back_from_lower, target)
-        force = np.where(above | below, opt.stop_torque, force)
-        engaged = brakes & self._has_brake
-        target = np.where(engaged, 0.0, target)
-        force = np.where(engaged, opt.brake_torque, force)
-        return target, force
+        motor_targets(q, qd, brakes, self._has_brake, self._lower, self._upper, self._friction,
+                      opt.stop_stiffness, opt.stop_torque, opt.brake_torque,
+                      self._target, self._force)
+        return self._target, self._force
 
     def step(self, efforts, brakes=None) -> PlantState:
         """Apply drive torques (N*m) and brake states for one period, then integrate it."""
         efforts = np.asarray(efforts, dtype=float)
         if efforts.shape != (self.dof,) or not np.isfinite(efforts).all():
             raise ValueError(f'efforts: expected {self.dof} finite values, got {efforts.tolist()}')
-        brakes = np.zeros(self.dof, dtype=bool) if brakes is None else np.asarray(brakes, bool)
+        brakes = self._no_brakes if brakes is None else np.asarray(brakes, bool)
         pb, c, b = self._pb, self.client, self.body
-        state = pb.getJointStates(b, self.joint_indices, physicsClientId=c)
-        q = np.fromiter((s[0] for s in state), float, self.dof)
-        qd = np.fromiter((s[1] for s in state), float, self.dof)
+        q, qd = self._q, self._qd          # the state the last step ended in (read once)
         target, force = self._motor_targets(q, qd, brakes)
         pb.setJointMotorControlArray(b, self.joint_indices, pb.VELOCITY_CONTROL,
                                      targetVelocities=target.tolist(), forces=force.tolist(),
@@ -163,6 +154,35 @@ class Plant:
         self._efforts = efforts
         self._brakes = brakes
         return self.read()
+
+    def step_cycle(self, efforts: np.ndarray, brakes: np.ndarray):
+        """Several periods at once (one controller cycle): rows of ``efforts`` (N*m) and
+        ``brakes``; the samples (positions, velocities, efforts), one row per period. The same
+        as :meth:`step` row by row, bit for bit, with one check and no per-period records."""
+        efforts = np.asarray(efforts, dtype=float)
+        brakes = np.asarray(brakes, dtype=bool)
+        n, dof = efforts.shape
+        if dof != self.dof or brakes.shape != efforts.shape or not np.isfinite(efforts).all():
+            raise ValueError(f'efforts: expected rows of {self.dof} finite values, got {efforts.tolist()}')
+        pb, c, b, joints = self._pb, self.client, self.body, self.joint_indices
+        set_motors, step, get_states = pb.setJointMotorControlArray, pb.stepSimulation, pb.getJointStates
+        velocity_control, torque_control = pb.VELOCITY_CONTROL, pb.TORQUE_CONTROL
+        pos, vel = np.empty((n, dof)), np.empty((n, dof))
+        q, qd = self._q, self._qd
+        for p in range(n):
+            target, force = self._motor_targets(q, qd, brakes[p])
+            set_motors(b, joints, velocity_control, targetVelocities=target.tolist(),
+                       forces=force.tolist(), physicsClientId=c)
+            set_motors(b, joints, torque_control, forces=efforts[p].tolist(), physicsClientId=c)
+            step(physicsClientId=c)
+            states = get_states(b, joints, physicsClientId=c)
+            q, qd = pos[p], vel[p]
+            for j in range(dof):
+                q[j], qd[j] = states[j][0], states[j][1]
+        self.step_count += n
+        self._q, self._qd = pos[-1].copy(), vel[-1].copy()
+        self._efforts, self._brakes = efforts[-1].copy(), brakes[-1].copy()
+        return pos, vel, efforts.copy()
 
     def close(self):
         if self.client is not None:
