@@ -91,3 +91,15 @@ def test_an_empty_recording_gives_nothing_to_pace(tmp_path):
         assert rec.message_count == 0
         log_times = [t for _, t, _, _ in rec.messages(['/s'], plan.start_ns, plan.end_ns + 1)]
     assert log_times == [] and _run(plan, log_times, clock_rate=100.0) == []
+
+
+def test_replay_parameters_are_checked_once_naming_them():
+    import pytest
+    from umis_msgs_py.parameters import ParameterError
+    from umis_sim.replay import REPLAY_PARAMETERS
+    assert REPLAY_PARAMETERS.validate({'file': 'run.mcap'}).rate == 1.0
+    for values, words in (({}, 'parameter file: a recording is needed'),
+                          ({'file': 'a.mcap', 'rate': -1.0}, 'parameter rate: must be >= 0.0'),
+                          ({'file': 'a.mcap', 'clock_rate': -5.0}, 'parameter clock_rate')):
+        with pytest.raises(ParameterError, match=words):
+            REPLAY_PARAMETERS.validate(values)

@@ -13,8 +13,27 @@ from typing import NamedTuple
 
 from umis_msgs_py.bag import RecordingError
 from umis_msgs_py.bag.reader import Recording
+from umis_msgs_py.parameters import Parameter, ParameterSchema
 
-__all__ = ['ReplayPlan', 'plan_replay', 'publisher_policy', 'ReplayPacer', 'Step']
+__all__ = ['ReplayPlan', 'plan_replay', 'publisher_policy', 'ReplayPacer', 'Step',
+           'REPLAY_PARAMETERS']
+
+# the replay node's parameters (umis_sim.replay_node), validated once at start-up
+REPLAY_PARAMETERS = ParameterSchema(
+    Parameter('file', '', 'the MCAP recording to replay',
+              check=lambda v: None if v else 'a recording is needed (-p file:=PATH.mcap)'),
+    Parameter('topics', [''], "topics to replay ([''] : all)"),
+    Parameter('start', 0.0, 'seconds from the first message where replay starts', low=0.0),
+    Parameter('end', -1.0, 'seconds from the first message where it ends (<0: the end)'),
+    Parameter('rate', 1.0, 'speed: 1 real time, 2 twice as fast, 0 as fast as possible', low=0.0),
+    Parameter('clock', True, 'publish /clock from the log times'),
+    Parameter('delay', 1.0, 'wall seconds to let subscribers match before the first message', low=0.0),
+    Parameter('wait_for_subscribers', False, 'before the delay, wait until every replayed topic '
+              'has a subscriber'),
+    Parameter('wait_timeout', 30.0, 'wall seconds to wait for the subscribers', low=0.0),
+    Parameter('clock_rate', 100.0, 'Hz of /clock between messages when replaying sparse topics '
+              '(0: at message times only)', low=0.0),
+)
 
 CLOCK = '/clock'
 

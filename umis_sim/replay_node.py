@@ -20,8 +20,8 @@ from umis_msgs_py import topics as T
 from umis_msgs_py.bag import Recording, RecordingError
 from umis_msgs_py.liveness import use_liveness_profile
 from umis_msgs_py.message_types import message_class
-from umis_msgs_py.params import StartupError, declare
-from umis_sim.replay import plan_replay, publisher_policy
+from umis_msgs_py.params import StartupError, declare_schema
+from umis_sim.replay import REPLAY_PARAMETERS, plan_replay, publisher_policy
 
 __all__ = ['ReplayNode', 'main']
 
@@ -39,18 +39,11 @@ def _qos(policy: dict) -> QoSProfile:
 class ReplayNode(Node):
     def __init__(self, **kwargs):
         super().__init__('replay', namespace='/umis', **kwargs)
-        path = declare(self, 'file', '', 'the MCAP recording to replay')
-        topics = declare(self, 'topics', [''], "topics to replay ([''] : all)")
-        start = declare(self, 'start', 0.0, 'seconds from the first message where replay starts')
-        end = declare(self, 'end', -1.0, 'seconds from the first message where it ends (<0: the end)')
-        self.rate = declare(self, 'rate', 1.0, 'speed: 1 real time, 2 twice as fast, 0 as fast as possible')
-        self.publish_clock = declare(self, 'clock', True, 'publish /clock from the log times')
-        self.delay = declare(self, 'delay', 1.0, 'wall seconds to let subscribers match before the first message')
-        self.wait_subscribers = declare(self, 'wait_for_subscribers', False,
-                                        'before the delay, wait until every replayed topic has a subscriber')
-        self.wait_timeout = declare(self, 'wait_timeout', 30.0, 'wall seconds to wait for the subscribers')
-        self.clock_rate = declare(self, 'clock_rate', 100.0,
-                                  'Hz of /clock between messages when replaying sparse topics (0: at message times only)')
+        p = declare_schema(self, REPLAY_PARAMETERS)
+        path, topics, start, end = p.file, p.topics, p.start, p.end
+        self.rate, self.publish_clock, self.delay = p.rate, p.clock, p.delay
+        self.wait_subscribers, self.wait_timeout = p.wait_for_subscribers, p.wait_timeout
+        self.clock_rate = p.clock_rate
         self.recording = None
         try:
             self.recording = Recording(path)
