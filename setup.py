@@ -29,6 +29,7 @@ setup(
         'pybullet==3.2.7',
         'mcap>=1.6,<2',          # recordings; brings zstandard and lz4 for the chunks
         'matplotlib>=3.8',       # umis analyze --plots: the seed's figures as PNG
+        'dask[distributed]>=2024.8',   # umis sweep: runs spread over cores or a cluster
     ],
     extras_require={
         'ros': [

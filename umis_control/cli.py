@@ -236,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_recording import add_parsers
     add_parsers(sub, _finite_float)
+    from .cli_sweep import add_parser as add_sweep_parser
+    add_sweep_parser(sub)
     return parser
 
 

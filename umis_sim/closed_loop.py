@@ -57,17 +57,19 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
                     plant_options: PlantOptions, law: str = 'computed_torque',
                     gains: str = 'hand_tuned', friction_compensation: str = 'coulomb',
                     ideal_sensing: bool = False, start_time: float = 0.5,
-                    settle_after: float = 0.5, controller_payload: float = 0.0) -> ClosedLoopRun:
+                    settle_after: float = 0.5, controller_payload: float = 0.0,
+                    phase_offsets=None) -> ClosedLoopRun:
     """Hold, run ``trajectory`` from ``start_time`` (s), hold ``settle_after`` s more.
 
     ``controller_payload`` (kg): the payload the controller's model knows of (the plant's is
-    ``plant_options.payload_mass``)."""
+    ``plant_options.payload_mass``). ``phase_offsets``: servo periods each board lags the bus
+    (None: synchronised)."""
     model = RobotModel.from_description(with_payload(description, controller_payload))
     period = trajectory.period
     n_per = int(round(period / plant_options.time_step))
     plant = Plant(description, plant_options)
     try:
-        boards = make_boards(description, n_per, ideal_sensing)
+        boards = make_boards(description, n_per, ideal_sensing, phase_offsets)
         # the boards' side of the bus as the nodes run it (umis_sim.board_cycle): lockstep,
         # latency 1, the controller always there
         bus = [BoardCycle(b, i + 1, wait_for_controller=True) for i, b in enumerate(boards)]
