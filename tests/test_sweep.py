@@ -146,3 +146,44 @@ def test_a_scheduler_and_workers_as_processes_and_a_worker_killed_mid_sweep(seri
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
             p.wait(timeout=30)
+
+
+# --- the summary ----------------------------------------------------------------------------
+def _row(gains, p, seed, value):
+    from umis_control.sweep.spec import _run_keys
+    r = {k: v[0] for k, v in _run_keys().items()}
+    r.update(gains=gains, perturbation_percent=float(p), perturbation_seed=seed, board_phases='',
+             state='succeeded', reason='', max_x_deviation=value)
+    r['run_id'] = f'{gains}{p}{seed}'
+    return r
+
+
+def test_summary_lines_and_the_paired_ratio_on_known_data():
+    from umis_control.sweep.summary import format_summary, summarize
+    rows = [_row(g, p, s, k * (1e-5 * p + 1e-6) * (1 + 0.1 * s))
+            for g, k in (('hand_tuned', 1.0), ('response_time', 2.0))
+            for p in (0, 10, 20) for s in (1, 2)]
+    rows.append(dict(_row('hand_tuned', 50, 3, float('nan')), state='aborted', reason='aborted: tolerance'))
+    s = summarize(rows)
+    assert s['group_keys'] == ['gains'] and s['succeeded'] == 12
+    assert s['not_succeeded'] == [('hand_tuned503', 'aborted', 'aborted: tolerance')]
+    hand = s['groups'][0]
+    assert hand['settings'] == {'gains': 'hand_tuned'} and hand['median_line']['r2'] == pytest.approx(1.0)
+    assert hand['median_line']['slope_per_percent'] == pytest.approx(1e-5 * 1.15)
+    assert s['slope_ratio']['ratio'] == pytest.approx(2.0)
+    assert s['slope_ratio']['paired_median'] == pytest.approx(2.0)
+    assert 'median ratio 2.00' in format_summary(s)
+
+
+@pytest.mark.graph
+def test_table_9_1_finding_on_a_small_grid(serial):
+    """The finding the full sweeps/table_9_1.yaml makes (deviation linear in P, response-time
+    gains about 1.9 times worse than hand-tuned), on 2 seeds x 2 perturbations."""
+    from umis_control.sweep.summary import summarize
+    s = summarize(serial['rows'])
+    hand, response = (g for g in s['groups'])
+    assert hand['settings'] == {'gains': 'hand_tuned'}
+    for g in (hand, response):
+        medians = [b[1] for b in g['by_perturbation']]
+        assert 2.0 < medians[1] / medians[0] < 4.0          # 30 % against 10 %: about 3
+    assert 1.6 < s['slope_ratio']['paired_median'] < 2.2

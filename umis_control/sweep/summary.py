@@ -40,19 +40,43 @@ def summarize(rows: list, figure: str = 'max_x_deviation') -> dict:
             at = y[p == level]
             g['by_perturbation'].append((level, float(np.median(at)), float(np.max(at)), len(at)))
         if len(set(p.tolist())) >= 2:
-            slope, intercept = np.polyfit(p, y, 1)
-            fit = slope * p + intercept
-            ss = float(np.sum((y - y.mean()) ** 2))
-            g['line'] = {'slope_per_percent': float(slope), 'intercept': float(intercept),
-                         'r2': 1.0 - float(np.sum((y - fit) ** 2)) / ss if ss > 0 else 1.0}
+            g['line'] = _line(p, y)                            # every run
+            levels = np.array([b[0] for b in g['by_perturbation']])
+            g['median_line'] = _line(levels, np.array([b[1] for b in g['by_perturbation']]))
         out['groups'].append(g)
     lines = [g for g in out['groups'] if 'line' in g and g['line']['slope_per_percent'] > 0]
     if len(lines) >= 2:
         slopes = sorted(lines, key=lambda g: g['line']['slope_per_percent'])
-        out['slope_ratio'] = {'steepest': slopes[-1]['settings'], 'flattest': slopes[0]['settings'],
-                              'ratio': slopes[-1]['line']['slope_per_percent']
-                              / slopes[0]['line']['slope_per_percent']}
+        steep, flat = slopes[-1], slopes[0]
+        out['slope_ratio'] = {'steepest': steep['settings'], 'flattest': flat['settings'],
+                              'ratio': steep['line']['slope_per_percent']
+                              / flat['line']['slope_per_percent'],
+                              'paired_median': _paired_ratio(ok, steep['settings'], flat['settings'],
+                                                             group_keys, figure)}
     return out
+
+
+def _line(x: np.ndarray, y: np.ndarray) -> dict:
+    """Least squares y = a x + b, and its R^2."""
+    slope, intercept = np.polyfit(x, y, 1)
+    ss = float(np.sum((y - y.mean()) ** 2))
+    residual = float(np.sum((y - (slope * x + intercept)) ** 2))
+    return {'slope_per_percent': float(slope), 'intercept': float(intercept),
+            'r2': 1.0 - residual / ss if ss > 0 else 1.0}
+
+
+def _paired_ratio(rows, a: dict, b: dict, group_keys, figure: str):
+    """Median over runs alike in every other setting (same perturbation, same seed) of
+    figure(a) / figure(b): the ratio without the seeds' spread."""
+    from .spec import RUN_KEYS
+    others = [k for k in RUN_KEYS if k not in group_keys]
+
+    def index(settings):
+        return {tuple(repr(r[k]) for k in others): r[figure] for r in rows
+                if all(r[k] == v for k, v in settings.items())}
+    ia, ib = index(a), index(b)
+    ratios = [ia[k] / ib[k] for k in ia if k in ib and ib[k] > 0]
+    return float(np.median(ratios)) if ratios else None
 
 
 def format_summary(s: dict) -> str:
@@ -66,12 +90,16 @@ def format_summary(s: dict) -> str:
         for level, median, worst, n in g['by_perturbation']:
             lines.append(f'    P = {level:5.1f} %: median {median:.4g}, worst {worst:.4g} ({n} runs)')
         if 'line' in g:
-            ln = g['line']
-            lines.append(f'    line: {ln["slope_per_percent"]:.4g} per % + {ln["intercept"]:.4g}, '
-                         f'R^2 {ln["r2"]:.3f}')
+            ln, md = g['line'], g['median_line']
+            lines.append(f'    line through every run: {ln["slope_per_percent"]:.4g} per % + '
+                         f'{ln["intercept"]:.4g}, R^2 {ln["r2"]:.3f}; through the medians: '
+                         f'{md["slope_per_percent"]:.4g} per %, R^2 {md["r2"]:.4f}')
     if 'slope_ratio' in s:
         r = s['slope_ratio']
-        lines.append(f'  slope ratio {r["ratio"]:.2f}: {r["steepest"]} against {r["flattest"]}')
+        paired = r['paired_median']
+        lines.append(f'  {r["steepest"]} against {r["flattest"]}: slope ratio {r["ratio"]:.2f}'
+                     + (f', run by run (same perturbation and seed) median ratio {paired:.2f}'
+                        if paired is not None else ''))
     return '\n'.join(lines)
 
 
