@@ -178,3 +178,41 @@ def test_bus_segment_merges_reports_and_drives_of_one_cycle():
     seg.begin_frame()
     seg.report(1, 0.1, 0.0, 0.5)
     assert seg.end_frame() == (None, None)                    # a board missing: nothing out
+
+
+# --- hostile or malformed frames and commands: refused with the reason, nothing changes ----
+@pytest.mark.parametrize('args, words', [
+    ((1, T, [0.1] * 5, [0.0] * 5), None),                                     # the next one: taken
+    ((1, T, [0.1] * 4, [0.0] * 4), 'expected 5 samples, got 4'),
+    ((1, T, [float('nan')] * 5, [0.0] * 5), 'not finite'),
+    ((1, T, [1e308] * 5, [0.0] * 5), 'not finite or beyond'),
+    ((1, 7.0, [0.1] * 5, [0.0] * 5), "not its cycle's instant"),
+    ((1000, 1000 * T, [0.1] * 5, [0.0] * 5), '1000 cycles ahead of cycle 0'),
+    ((2 ** 32, 2 ** 32 * T, [0.1] * 5, [0.0] * 5), 'cycle index out of'),
+])
+def test_a_bad_frame_is_refused_and_the_board_goes_on(args, words):
+    bc = _cycle()
+    _frame(bc, 0)
+    bc.command(0.0, 5.0)
+    before = (bc.cycle, bc.board._history.copy(), bc.report)
+    report, drive, _ = bc.frame(*args)
+    if words is None:
+        assert report is not None and bc.cycle == 1
+        return
+    assert (report, drive) == (None, None) and bc.rejected_frames == 1
+    assert words in bc.rejections[0] and bc.rejections[0].startswith('joint_4: frame')
+    assert (bc.cycle, bc.board._history, bc.report) == before           # nothing changed
+    report, drive, _ = _frame(bc, 1)                                     # the real frame: taken
+    assert report is not None and drive is not None
+
+
+def test_a_command_from_the_future_or_not_finite_is_refused():
+    bc = _cycle()
+    assert bc.command(0.0, 1.0) is None and 'answers no report' in bc.rejections[-1]   # no frame yet
+    _frame(bc, 0)
+    assert bc.pending
+    for stamp in (2 ** 31 - 1.0, float('inf'), float('nan'), -1.0, T):
+        assert bc.command(stamp, 1.0) is None
+        assert 'answers no report made' in bc.rejections[-1]
+    assert bc.pending and bc.board.rejected_commands == 6                # still waiting, counted
+    assert bc.command(0.0, 1.0).cycle == 0                               # the real one releases it

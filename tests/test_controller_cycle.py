@@ -143,3 +143,49 @@ def test_a_stop_is_reported_as_an_error_with_its_reason(core):
     level, message, values, log = status_report(core, out[-1].result, 'computed_torque', 'hand_tuned')
     assert level == 'error' and log[0] == 'error' and 'joint_3: watchdog' in log[1]
     assert dict(values)['event_kind'] == 'stopped'
+
+
+# --- hostile or malformed reports and references: refused, named, nothing moves --------------
+@pytest.mark.parametrize('bad, words', [
+    ((3, float('nan'), 0.0), 'joint_board_3: report q = nan'),
+    ((3, float('inf'), 0.0), 'is not finite'),
+    ((2, 40.0, 0.0), 'beyond the stops'),
+    ((5, Q[4], 1e6), 'beyond 10 x the velocity limit'),
+    ((9, 0.0, 0.0), 'report for axis 9'),
+])
+def test_a_bad_report_is_refused_and_the_cycle_waits_for_a_good_one(core, bad, words):
+    core.take_reference(0, None)
+    reports = [r for r in _all() if r[0] != bad[0]] + [bad]
+    assert core.take_reports(0, reports) == [] or bad[0] == 9
+    assert core.rejected_reports == 1 and words in core.notes[-1][1]
+    if bad[0] != 9:
+        out = core.take_reports(0, [(bad[0], Q[bad[0] - 1], 0.0)])   # the board's real report
+        assert [o.t_ns for o in out] == [0]
+        assert np.isfinite(out[0].result.effort).all()
+
+
+@pytest.mark.parametrize('change, words', [
+    (lambda s: s.q.__setitem__(3, s.q[3] + 0.5), 'axis 4 jumps +0.5 rad'),
+    (lambda s: s.q.__setitem__(0, 1e3), 'outside its stops'),
+    (lambda s: s.qd.__setitem__(1, 1e3), 'beyond its velocity limit'),
+    (lambda s: s.qdd.__setitem__(2, float('nan')), 'finite values'),
+])
+def test_a_forged_reference_is_refused_and_the_move_stops_holding(core, change, words):
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    hold = core.supervisor.hold_position.copy()
+    core.take_reference(P, _sample(1, 100))
+    core.take_reports(P, _all())
+    forged = _sample(2, 100, q=Q.copy())
+    change(forged)
+    core.take_reference(2 * P, forged)
+    assert core.rejected_references == 1 and words in core.notes[-1][1]
+    out = core.take_reports(2 * P, _all())                             # runs: no deadlock
+    assert [o.t_ns for o in out] == [2 * P]
+    result = out[-1].result
+    assert result.event_kind == 'aborted' and 'reference refused' in result.event_reason
+    assert words in result.event_reason
+    assert np.abs(result.q_desired - Q).max() < 1e-9                  # holds, not the forged point
+    assert np.abs(core.supervisor.hold_position - hold).max() < 1e-9
+    core.take_reference(3 * P, _sample(3, 100))                        # the rest of the move: ignored
+    assert core.take_reports(3 * P, _all())[-1].result.mode == 'holding'

@@ -16,6 +16,7 @@ step this object.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import List, Optional
 
@@ -86,6 +87,9 @@ def build_board_cycle(p, description) -> 'BoardCycle':
                       link=FaultyLink(faults, p.axis))
 
 CONTROLLER_GONE = 'the controller left the graph'
+MAX_CYCLE = 2 ** 31            # cycle indices a frame may carry (int32: 62 days at 400 Hz)
+MAX_POSITION = 1.0e3           # rad: beyond it an encoder sample is not a measurement
+MAX_VELOCITY = 1.0e4           # rad/s
 
 
 @dataclass
@@ -123,18 +127,49 @@ class BoardCycle:
         self.report: Optional[BoardReport] = None
         self.last_command_stamp = -1.0
         self.ignored_repeats = 0
+        self.rejected_frames = 0
         self.rejections: List[str] = []    # why values were refused, for the node's log
         self.published_state = board.state          # the state the diagnostics last said
         self.status_every = int(round(1.0 / self.cycle_period))     # cycles: 1 s
 
     # --- the plant's side ----------------------------------------------------------------
+    def frame_problem(self, cycle: int, t: float, positions, velocities) -> str:
+        """Why a new frame cannot be taken ('' if it can): samples per cycle, finite and
+        physical values, the stamp of its cycle, the cycle next in order (lockstep: the next
+        one exactly; real time: within a second ahead)."""
+        cfg = self.board.config
+        n = cfg.periods_per_cycle
+        where = f'{cfg.joint_name}: frame {cycle}'
+        if len(positions) != n or len(velocities) != n:
+            return (f'{where}: expected {n} samples, got {len(positions)} positions and '
+                    f'{len(velocities)} velocities')
+        if not 0 <= cycle < MAX_CYCLE:
+            return f'{where}: cycle index out of 0..{MAX_CYCLE - 1}'
+        if not math.isfinite(t) or abs(t - cycle * self.cycle_period) > 1e-6:
+            return f'{where}: stamped {t!r} s, not its cycle\'s instant {cycle * self.cycle_period:.4f} s'
+        if not all(math.isfinite(x) and abs(x) <= MAX_POSITION for x in positions) or \
+                not all(math.isfinite(x) and abs(x) <= MAX_VELOCITY for x in velocities):
+            return f'{where}: a sample is not finite or beyond {MAX_POSITION:g} rad, {MAX_VELOCITY:g} rad/s'
+        if self.cycle >= 0:
+            ahead = cycle - self.cycle
+            limit = 1 if self.lockstep else self.status_every
+            if ahead > limit:
+                return (f'{where}: {ahead} cycles ahead of cycle {self.cycle} '
+                        f'(at most {limit} {"in lockstep" if self.lockstep else "in real time"})')
+        return ''
+
     def frame(self, cycle: int, t: float, positions, velocities):
-        """(report, drive, again): the report of ``cycle`` (None: an old frame), the drive to
-        send now (None: it waits for the command), ``again``: a frame sent again."""
+        """(report, drive, again): the report of ``cycle`` (None: an old frame, or one refused:
+        the reason is in :attr:`rejections`), the drive to send now (None: it waits for the
+        command), ``again``: a frame sent again."""
         if cycle == self.cycle:
             return self.report, (self.answered if self.answered and self.answered.cycle == cycle
                                  else None), True
-        if cycle < self.cycle:
+        if 0 <= cycle < self.cycle:
+            return None, None, False
+        problem = self.frame_problem(cycle, t, positions, velocities)
+        if problem:
+            self.refuse_frame(problem)
             return None, None, False
         self.cycle, self.cycle_time = cycle, t
         positions = self.link.encoder(t, positions, self.board.config.resolution)
@@ -148,6 +183,12 @@ class BoardCycle:
             return self.report, None, False
         return self.report, self.finish(), False
 
+    def refuse_frame(self, reason: str):
+        """A frame not taken (counted in the diagnostics, the reason for the node's log)."""
+        self.rejected_frames += 1
+        self.rejections.append(reason if reason.startswith(self.board.config.joint_name)
+                               else f'{self.board.config.joint_name}: {reason}')
+
     def finish(self) -> Drive:
         """The drive of the current cycle, from the latched command (the watchdog decides)."""
         self.pending = False
@@ -159,6 +200,11 @@ class BoardCycle:
     def command(self, stamp: float, effort) -> Optional[Drive]:
         """A command stamped with the report instant it answers (``effort`` None: the message
         had none for this joint, already rejected). The drive it releases, if any."""
+        if not (math.isfinite(stamp) and 0.0 <= stamp <= self.cycle_time + 1e-9) or self.cycle < 0:
+            self.board.reject(f'{self.board.config.joint_name}: command stamped {stamp!r} s answers '
+                              f'no report made (the last at {self.cycle_time:.4f} s)')
+            self.rejections.append(self.board.last_rejection)
+            return None
         self.controller_present = self.controller_seen = True
         if effort is not None:
             delivered = self.link.deliver(stamp, effort)           # as the bus delivers it
@@ -240,6 +286,7 @@ class BoardCycle:
                   ('rejected_commands', str(b.rejected_commands)),
                   ('last_rejection', b.last_rejection),
                   ('ignored_repeats', str(self.ignored_repeats)),
+                  ('rejected_frames', str(self.rejected_frames)),
                   ('stale_cycles', str(b.stale_cycles)),
                   ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}')]
         if link.faults.active:

@@ -69,11 +69,13 @@ class JointBoardNode(Node):
         try:
             cycle = int(msg.header.frame_id)
         except ValueError:
-            return
+            return self.core.refuse_frame(f'frame_id {msg.header.frame_id[:40]!r} is not a cycle index') \
+                or self._log_rejections()
         i, n = self.axis - 1, self.dof
         report, drive, again = self.core.frame(cycle, topics.stamp_to_ns(msg.header.stamp) * 1e-9,
                                                msg.position[i::n], msg.velocity[i::n])
         if report is None:
+            self._log_rejections()
             return
         if not again:
             self.state_msg.header.stamp = msg.header.stamp
@@ -117,11 +119,16 @@ class JointBoardNode(Node):
     # --- controller side: commands to core calls ----------------------------------------
     def on_command(self, msg: JointState):
         drive = self.core.command_for(topics.stamp_to_ns(msg.header.stamp) * 1e-9, msg.name, msg.effort)
+        self._log_rejections()
+        if drive is not None:
+            self._send_drive(drive)
+
+    def _log_rejections(self):
+        """What the core refused and why: logged (once a second at most), counted in the
+        diagnostics (rejected_commands, rejected_frames)."""
         for reason in self.core.rejections:
             self.get_logger().warn(f'rejected: {reason}', throttle_duration_sec=1.0)
         self.core.rejections.clear()
-        if drive is not None:
-            self._send_drive(drive)
 
     def on_reset(self, request, response):
         response.success, response.message = self.core.reset()

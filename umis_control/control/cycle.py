@@ -24,6 +24,7 @@ replaced before the law sees them (umis_control.control.plausibility).
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable, List, Optional
@@ -33,7 +34,9 @@ import numpy as np
 from .plausibility import EncoderCheck
 from .supervisor import CycleResult, ReferenceSample, Supervisor, Tolerances
 
-__all__ = ['ControllerCycle', 'CycleOutput']
+__all__ = ['ControllerCycle', 'CycleOutput', 'REPORT_MARGIN']
+
+REPORT_MARGIN = 0.5        # rad past a stop: no arm gets there; a report that says so is not data
 
 
 @dataclass
@@ -76,26 +79,95 @@ class ControllerCycle:
         self.cycles = 0
         self.compute_times = []
         self.notes = []                         # (level, text) for the node's log
+        self.lower, self.upper = model.lower_limits, model.upper_limits
+        self.velocity_limits = model.velocity_limits
+        self.rejected_reports = 0               # reports that could not be measurements
+        self.rejected_references = 0            # samples that could not be followed
+        self.last_reference: Optional[ReferenceSample] = None
+        self.refused_references = {}            # stamp ns -> why its sample was refused
 
     # --- inputs ------------------------------------------------------------------------
+    def report_problem(self, axis, q: float, qd: float) -> str:
+        """Why a board's report cannot be a measurement ('' if it can): the axis, finite
+        values, a position within the stops by REPORT_MARGIN, a speed within 10 x the limit."""
+        if not (isinstance(axis, int) and 1 <= axis <= self.dof):
+            return f'report for axis {axis!r}: expected 1..{self.dof}'
+        if not (math.isfinite(q) and math.isfinite(qd)):
+            return f'joint_board_{axis}: report q = {q!r}, qd = {qd!r} is not finite'
+        if not self.lower[axis - 1] - REPORT_MARGIN <= q <= self.upper[axis - 1] + REPORT_MARGIN:
+            return (f'joint_board_{axis}: report q = {q:.6g} rad is {REPORT_MARGIN} rad beyond the '
+                    f'stops [{self.lower[axis - 1]:.4g}, {self.upper[axis - 1]:.4g}]')
+        if abs(qd) > 10.0 * self.velocity_limits[axis - 1]:
+            return (f'joint_board_{axis}: report qd = {qd:.6g} rad/s is beyond 10 x the '
+                    f'velocity limit {self.velocity_limits[axis - 1]:.4g}')
+        return ''
+
     def take_reports(self, t: int, reports) -> List[CycleOutput]:
-        """(axis, q, qd) reports of instant ``t``; [] for an instant already answered."""
+        """(axis, q, qd) reports of instant ``t``; [] for an instant already answered. A report
+        that cannot be a measurement is refused (a note says why): its axis is not in."""
         if t <= self.last_cycle_ns:
             return []
         entry = self.reports.setdefault(t, {})
         for axis, q, qd in reports:
-            self.last_report[axis] = (t, float(q), float(qd))
-            entry[axis] = (float(q), float(qd))
+            q, qd = float(q), float(qd)
+            problem = self.report_problem(axis, q, qd)
+            if problem:
+                self.rejected_reports += 1
+                self.notes.append(('warn', f't = {t * 1e-9:.4f} s: refused: {problem}'))
+                continue
+            self.last_report[axis] = (t, q, qd)
+            entry[axis] = (q, qd)
         if self.complete(entry):
             return self._try_cycle(t)
         return self._check_stale()
 
+    def reference_problem(self, sample: ReferenceSample) -> str:
+        """Why a reference sample cannot be followed ('' if it can): finite, within the stops,
+        within the velocity limits, a move that ends at or after the sample."""
+        if not all(np.isfinite(x).all() and np.shape(x) == (self.dof,)
+                   for x in (sample.q, sample.qd, sample.qdd)):
+            return f'reference at t = {sample.time:.4f} s: expected {self.dof} finite values each'
+        outside = np.flatnonzero((sample.q < self.lower - 1e-9) | (sample.q > self.upper + 1e-9))
+        if outside.size:
+            return (f'reference at t = {sample.time:.4f} s: axis {int(outside[0]) + 1} at '
+                    f'{sample.q[outside[0]]:.6g} rad is outside its stops')
+        fast = np.flatnonzero(np.abs(sample.qd) > self.velocity_limits * (1 + 1e-6))
+        if fast.size:
+            return (f'reference at t = {sample.time:.4f} s: axis {int(fast[0]) + 1} at '
+                    f'{sample.qd[fast[0]]:.6g} rad/s is beyond its velocity limit')
+        if not (math.isfinite(sample.end_time) and sample.end_time >= sample.time - 1e-9):
+            return f'reference at t = {sample.time:.4f} s: its move ends at {sample.end_time!r} s, before it'
+        # continuous: from the previous sample (or the hold position a move starts from) no
+        # faster than the velocity limits allow
+        prev = self.last_reference
+        if prev is not None and 0.0 < sample.time - prev.time <= 1.5 * self.period:
+            origin, dt = prev.q, sample.time - prev.time
+        elif self.supervisor is not None and self.supervisor.hold_position is not None:
+            origin, dt = self.supervisor.hold_position, self.period
+        else:
+            return ''
+        jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
+        if jump.size:
+            a = int(jump[0])
+            return (f'reference at t = {sample.time:.4f} s: axis {a + 1} jumps '
+                    f'{sample.q[a] - origin[a]:+.6g} rad from {origin[a]:.6g} (beyond its velocity limit)')
+        return ''
+
     def take_reference(self, t: int, sample: Optional[ReferenceSample]) -> List[CycleOutput]:
-        """A sample for instant ``t``, or None: the stream says "no move at t"."""
+        """A sample for instant ``t``, or None: the stream says "no move at t". A sample that
+        cannot be followed is refused (a note says why): the instant is covered without it,
+        so a move in progress stops there as on a missing sample."""
         if sample is not None:
             if t <= self.last_cycle_ns:
                 return []
-            self.references[t] = sample
+            problem = self.reference_problem(sample)
+            if problem:
+                self.rejected_references += 1
+                self.refused_references[t] = problem
+                self.notes.append(('error', f'refused: {problem}'))
+            else:
+                self.references[t] = sample
+                self.last_reference = sample
         return self._covered(t)
 
     def set_board_fault(self, axis: int, reason: Optional[str]):
@@ -158,7 +230,8 @@ class ControllerCycle:
             return []               # an older cycle waits for the stream: this one runs after it
         waiting = self.lockstep and (
             (self.stream_alive and self.stream_covered_ns < t)       # the stream has not reached t
-            or (t not in self.references and self.reference_due(t) and self.tracking))
+            or (t not in self.references and t not in self.refused_references
+                and self.reference_due(t) and self.tracking))
         if waiting:
             self.pending = t
             return []
@@ -247,8 +320,11 @@ class ControllerCycle:
             reference = None                     # what was streamed of a move aborted here
         if reference is not None:
             self.active_end_ns = int(round(reference.end_time * 1e9))
+        refused = self.refused_references.pop(t, '')
+        for old in [k for k in self.refused_references if k < t]:
+            del self.refused_references[old]
         started = time.perf_counter()
-        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems))
+        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems), refused)
         self.compute_times.append(time.perf_counter() - started)
         if len(self.compute_times) > 100000:
             del self.compute_times[:50000]

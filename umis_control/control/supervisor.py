@@ -164,9 +164,15 @@ class Supervisor:
         return _event(Event.ABORTED, reason)
 
     def cycle(self, t: float, q, qd, reference: Optional[ReferenceSample] = None,
-              problem: str = '') -> CycleResult:
+              problem: str = '', refused: str = '') -> CycleResult:
+        """One cycle. ``problem``: a fault (the move stops, STOPPED until it clears);
+        ``refused``: the instant's reference sample was refused (the move in progress is
+        aborted with that reason; the arm holds where measured)."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         event = ('', None, '')
+        if refused and not problem and self.mode in (Mode.TRACKING, Mode.SETTLING):
+            event = self._abort(q, f'reference refused: {refused}')
+            reference = None
         if self.mode is Mode.WAITING:         # first data: hold where the arm is
             self.hold_position = q.copy()
             self.law.reset()
