@@ -2,12 +2,16 @@
 coverage, the lockstep gate, when a move starts, the controller's events, a lost peer."""
 import json
 
+import re
+
 import numpy as np
+
 import pytest
 
 from conftest import JOINTS_3_91
 from umis_control.trajectory.stream import (TRAJECTORY_PARAMETERS, GoalState, Idle, Level, Log,
                                             ReferenceStream, Sample, Status)
+from umis_control.trajectory.plan import GoalRejected
 from umis_msgs_py.parameters import ParameterError
 
 P = 2_500_000            # ns, one cycle at 400 Hz
@@ -214,7 +218,13 @@ def test_goals_from_arrays_are_checked_in_the_order_of_the_message(model):
         s.plan_joint(JOINTS_3_91, s.joint_names, [[0.0] * 5], [1.0])
     with pytest.raises(Exception, match='Cartesian goal: no points'):
         s.plan_cartesian(JOINTS_3_91, [], [])
-    assert s.on_grid([0.1001, 0.0025]) == pytest.approx([0.1025, 0.0025])
+    assert s.on_grid([0.0025, 0.1001]) == pytest.approx([0.0025, 0.1025])
+    for times, words in (([0.1001, 0.0025], 'times must be finite and increasing'),
+                         ([float('nan')], 'times must be finite'), ([0.0], 'increasing from 0'),
+                         ([2.0 ** 31 - 1], 'at most 120 s (parameter max_goal_duration); not planned'),
+                         ([0.1 * (i + 1) for i in range(101)], '101 points, at most 100')):
+        with pytest.raises(GoalRejected, match=re.escape(words)):
+            s.on_grid(times)
 
 
 @pytest.mark.parametrize('name, value, words', [
@@ -229,3 +239,19 @@ def test_the_parameters_refuse_bad_values_naming_them(name, value, words):
         TRAJECTORY_PARAMETERS.validate({name: value})
     p = TRAJECTORY_PARAMETERS.validate({})
     assert (p.cartesian_method, p.lead_cycles, p.first_goal_at) == ('ik', 4, 0.0)
+
+
+def test_goal_messages_durations_and_quaternions_are_checked():
+    from types import SimpleNamespace as NS
+    from umis_msgs_py import topics
+    assert topics.duration_to_s(NS(sec=2, nanosec=500_000_000)) == 2.5
+    for d in (NS(sec=1, nanosec=1_000_000_000), NS(sec=-1, nanosec=0)):
+        with pytest.raises(ValueError, match='nanosec below 1e9'):
+            topics.duration_to_s(d)
+    p = NS(x=0.1, y=0.2, z=0.3)
+    T = topics.pose_to_matrix(p, NS(x=0.0, y=0.0, z=0.0, w=1.0))
+    assert np.array_equal(T[:3, :3], np.eye(3)) and np.array_equal(T[:3, 3], [0.1, 0.2, 0.3])
+    for q in (NS(x=0.0, y=0.0, z=0.0, w=0.0), NS(x=1e308, y=1e308, z=0.0, w=1.0),
+              NS(x=0.0, y=0.0, z=0.0, w=2.0)):
+        with pytest.raises(ValueError, match='unit quaternion|finite'):
+            topics.pose_to_matrix(p, q)

@@ -97,18 +97,22 @@ class ControllerNode(Node):
         t = topics.stamp_to_ns(msg.header.stamp)
         if not msg.points:                     # "no move at t": the stream covers t
             return self.publish(self.core.take_reference(t, None))
+        try:
+            sample = self._sample(t, msg)
+        except ValueError as exc:              # covered, refused: a move there is aborted
+            return self.publish(self.core.refuse_reference(t, f'reference at t = {t * 1e-9:.4f} s: {exc}'))
+        self.publish(self.core.take_reference(t, sample))
+
+    def _sample(self, t: int, msg: JointTrajectory) -> ReferenceSample:
         if len(msg.points) != 2 or list(msg.joint_names) != self.joint_names:
-            return self._warn(f'reference: expected 2 points (sample, end) for joints {self.joint_names}')
+            raise ValueError(f'expected 2 points (sample, end) for joints {self.joint_names}')
         p, end = msg.points
         if not (len(p.positions) == len(p.velocities) == len(p.accelerations) == self.dof):
-            return self._warn(f'reference: positions, velocities, accelerations must have {self.dof} values each')
+            raise ValueError(f'positions, velocities, accelerations must have {self.dof} values each')
         start = t - int(round(topics.duration_to_s(p.time_from_start) * 1e9))
         end_ns = start + int(round(topics.duration_to_s(end.time_from_start) * 1e9))
-        sample = ReferenceSample(t * 1e-9, np.array(p.positions), np.array(p.velocities),
-                                 np.array(p.accelerations), end_ns * 1e-9, str(start))
-        if not all(np.isfinite(x).all() for x in (sample.q, sample.qd, sample.qdd)):
-            return self._warn('reference: non-finite values')
-        self.publish(self.core.take_reference(t, sample))
+        return ReferenceSample(t * 1e-9, np.array(p.positions), np.array(p.velocities),
+                               np.array(p.accelerations), end_ns * 1e-9, str(start))
 
     def on_diagnostics(self, msg: DiagnosticArray):
         for st in msg.status:

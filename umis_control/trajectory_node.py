@@ -78,10 +78,10 @@ class TrajectoryNode(Node):
                                             for name, topic in PEER_TOPICS.items()}))
 
     def on_joint_goal(self, msg: JointTrajectory):
-        positions = [list(p.positions) for p in msg.points]
-        times = [topics.duration_to_s(p.time_from_start) for p in msg.points]
-        self.publish(self.core.take_goal('joint', lambda q0: self.core.plan_joint(
-            q0, msg.joint_names, positions, times)))
+        def plan(q0):                    # a bad Duration is the goal's rejection, not a crash
+            times = [topics.duration_to_s(p.time_from_start) for p in msg.points]
+            return self.core.plan_joint(q0, msg.joint_names, [list(p.positions) for p in msg.points], times)
+        self.publish(self.core.take_goal('joint', plan))
 
     def on_pose_goal(self, msg: PoseStamped):
         def plan(q0):
@@ -103,7 +103,7 @@ class TrajectoryNode(Node):
         self.publish(self.core.take_goal('cartesian', plan))
 
     def on_named_goal(self, msg: String):
-        name = msg.data.strip()
+        name = msg.data.strip(' \t\r\n')       # exact: no Unicode look-alike spaces dropped
         self.publish(self.core.take_goal(f'named:{name}', lambda q0: self.core.plan_named(q0, name)))
 
     # --- outputs: core records to messages ------------------------------------------------

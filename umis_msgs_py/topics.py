@@ -60,18 +60,21 @@ def set_pose(pose, T):
 
 
 def pose_to_matrix(position, orientation):
-    """4x4 transform from a position and a quaternion (x y z w); the quaternion is normalised.
+    """4x4 transform from a position and a unit quaternion (x y z w, normalised here once
+    checked to be within 1e-3 of unit norm).
 
-    Raises ValueError for a non-finite value or a zero quaternion.
+    Raises ValueError for a non-finite value or a quaternion that is not a unit one.
     """
     import numpy as np
     p = np.array([position.x, position.y, position.z], dtype=float)
     q = np.array([orientation.x, orientation.y, orientation.z, orientation.w], dtype=float)
     if not (np.isfinite(p).all() and np.isfinite(q).all()):
         raise ValueError('pose: position and orientation must be finite')
-    norm = np.linalg.norm(q)
-    if norm < 1e-9:
-        raise ValueError('pose: the orientation quaternion is zero')
+    with np.errstate(over='ignore'):
+        norm = np.linalg.norm(q)
+    if not abs(norm - 1.0) <= 1e-3:
+        raise ValueError(f'pose: the orientation quaternion has norm {norm:.6g}, expected a unit '
+                         'quaternion (within 1e-3)')
     x, y, z, w = q / norm
     T = np.eye(4)
     T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -82,6 +85,10 @@ def pose_to_matrix(position, orientation):
 
 
 def duration_to_s(d) -> float:
+    """A Duration in s; ValueError for a negative one or nanosec >= 1e9 (not a Duration)."""
+    if int(d.sec) < 0 or not 0 <= int(d.nanosec) < 1_000_000_000:
+        raise ValueError(f'duration: sec {d.sec}, nanosec {d.nanosec}: expected sec >= 0 and '
+                         'nanosec below 1e9')
     return int(d.sec) + int(d.nanosec) * 1e-9
 
 

@@ -162,12 +162,19 @@ class ControllerCycle:
                 return []
             problem = self.reference_problem(sample)
             if problem:
-                self.rejected_references += 1
-                self.refused_references[t] = problem
-                self.notes.append(('error', f'refused: {problem}'))
-            else:
-                self.references[t] = sample
-                self.last_reference = sample
+                return self.refuse_reference(t, problem)
+            self.references[t] = sample
+            self.last_reference = sample
+        return self._covered(t)
+
+    def refuse_reference(self, t: int, problem: str) -> List[CycleOutput]:
+        """The stream's message for instant ``t`` cannot be followed (``problem`` says why):
+        the instant is covered without a sample; a move in progress is aborted there."""
+        if t <= self.last_cycle_ns:
+            return []
+        self.rejected_references += 1
+        self.refused_references[t] = problem
+        self.notes.append(('error', f'refused: {problem}'))
         return self._covered(t)
 
     def set_board_fault(self, axis: int, reason: Optional[str]):

@@ -31,6 +31,7 @@ for an instant), :class:`Sample` (sample ``index`` of a move for an instant), :c
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from enum import Enum
 from typing import Callable, Dict, Mapping, Optional
@@ -65,7 +66,10 @@ TRAJECTORY_PARAMETERS = ParameterSchema(
     Parameter('payload_mass', 0.0, 'kg at the tool point: the torque checks of a goal carry it',
               low=0.0),
     Parameter('first_goal_at', 0.0, 'lockstep: the stream stops at this sim time (s) until the first '
-                                     'goal has come, which then starts on the next cycle (0: off)'))
+                                     'goal has come, which then starts on the next cycle (0: off)'),
+    Parameter('max_goal_duration', 120.0, 's: a longer goal is rejected before it is planned '
+              '(planning costs time and memory in proportion)', check=_positive),
+    Parameter('max_goal_points', 100, 'points (via poses or joint targets) a goal may have', low=1))
 
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
@@ -142,6 +146,8 @@ class ReferenceStream:
         self.cartesian_method = parameters.cartesian_method
         self.tolerance_m = parameters.bounded_deviation_tolerance
         self.pose_duration = parameters.pose_duration
+        self.max_goal_duration = parameters.max_goal_duration
+        self.max_goal_points = parameters.max_goal_points
         self.lead_cycles = parameters.lead_cycles
         self.check_singularities = parameters.check_singularities
         self.joint_names = description.joint_names
@@ -271,7 +277,21 @@ class ReferenceStream:
         return plan_named_move(self.model, self.description.move(name), q0, self.period)
 
     def on_grid(self, times) -> list:
-        """Round times up to the controller period (a move ends on a cycle)."""
+        """Round times up to the controller period (a move ends on a cycle), once they are
+        checked: finite, increasing, at most ``max_goal_duration`` and ``max_goal_points``."""
+        times = list(times)
+        if len(times) > self.max_goal_points:
+            raise GoalRejected(f'goal: {len(times)} points, at most {self.max_goal_points} '
+                               '(parameter max_goal_points)')
+        previous = 0.0
+        for i, t in enumerate(times):
+            if not (math.isfinite(t) and t > previous):
+                raise GoalRejected(f'goal: point {i} at {t!r} s from the start: times must be '
+                                   f'finite and increasing from 0 (the previous: {previous:g} s)')
+            previous = t
+        if times and times[-1] > self.max_goal_duration:
+            raise GoalRejected(f'goal: {times[-1]:g} s long, at most {self.max_goal_duration:g} s '
+                               '(parameter max_goal_duration); not planned')
         return [np.ceil(t / self.period - 1e-6) * self.period for t in times]
 
     # --- what happens when ---------------------------------------------------------------
