@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Optional
 
 import numpy as np
@@ -13,12 +14,29 @@ import numpy as np
 __all__ = [
     'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
     'SingularityThresholds', 'ControlSettings', 'NamedMove', 'RobotDescription',
+    'DHConvention', 'ArmKind', 'PassiveLimit', 'Kinematics', 'LoopStep', 'LoopBody',
 ]
+
+
+class DHConvention(StrEnum):
+    """How a joint's ``dh`` row (alpha, a, d) is read; theta is always the joint variable."""
+    STANDARD = 'standard_dh'    # ^{i-1}T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)
+    MODIFIED = 'modified_dh'    # ^{i-1}T_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)
+
+
+class ArmKind(StrEnum):
+    """Which closed forms (inverse kinematics, singularity tests) the arm's structure admits."""
+    SERIAL = 'serial'                                  # a decoupled serial 6R arm
+    PARALLELOGRAM_SHOULDER = 'parallelogram_shoulder'  # coaxial axes 2, 3 driving a planar loop
 
 
 @dataclass(frozen=True)
 class DH:
-    """Standard DH row: Rz(theta) Tz(d) Tx(a) Rx(alpha), eq. (3.5); theta is the joint variable."""
+    """A DH row; theta is the joint variable.
+
+    Standard DH (:attr:`DHConvention.STANDARD`): Rz(theta) Tz(d) Tx(a) Rx(alpha), eq. (3.5).
+    Modified DH: ``alpha``, ``a`` are alpha_{i-1}, a_{i-1}: Rx(alpha) Tx(a) Rz(theta) Tz(d).
+    """
     alpha: float
     a: float
     d: float
@@ -148,6 +166,55 @@ class NamedMove:
 
 
 @dataclass(frozen=True)
+class PassiveLimit:
+    """A stop on a serial-equivalent coordinate that no motor drives directly (rad)."""
+    name: str
+    index: int                                # 0-based row of q_s = G q
+    min: float
+    max: float
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """How the joints move the chain. The defaults are a plain serial arm in standard DH.
+
+    ``coupling`` is G (dof x dof rows) in q_s = G q: q are the actuated joints (the
+    ``joints`` list, what the motors turn), q_s the variables of the DH table. Torques map
+    as tau = G^T tau_s. Empty: G = I.
+    """
+    convention: DHConvention = DHConvention.STANDARD
+    kind: ArmKind = ArmKind.SERIAL
+    coupling: tuple = ()
+    serial_names: tuple = ()                  # names of q_s; empty: the joint names
+    passive_limits: tuple = ()                # PassiveLimit
+
+
+@dataclass(frozen=True)
+class LoopStep:
+    """Rx(alpha) Tx(a) Rz(theta) Tz(d) with theta = theta_offset + coefficients . q (rad)."""
+    alpha: float
+    a: float
+    d: float
+    theta_offset: float
+    coefficients: tuple                       # one per actuated joint
+
+
+@dataclass(frozen=True)
+class LoopBody:
+    """A body of a closed loop, off the serial-equivalent chain (a crank, a coupler).
+
+    Its frame is DH frame ``from_frame`` of the chain (0: the base) times its ``steps``;
+    mass (kg), centre of mass (m) and inertia about it (kg*m^2) are in that frame.
+    """
+    name: str
+    from_frame: int
+    steps: tuple                              # LoopStep
+    mass: float
+    center_of_mass: tuple
+    inertia: tuple
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     name: str
     description: str
@@ -162,6 +229,8 @@ class RobotDescription:
     control: ControlSettings
     poses: tuple = ()                         # (name, joint angles) pairs
     moves: tuple = ()                         # NamedMove
+    kinematics: Kinematics = Kinematics()     # convention, coupling, passive stops
+    loop_bodies: tuple = ()                   # LoopBody
 
     def pose(self, name: str) -> tuple:
         for n, q in self.poses:

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .description_records import (DH, ControlSettings, Drive, Friction, Joint, JointLimits, Link,
-                                  Motor, NamedMove, Payload, RobotDescription,
+from .description_records import (DH, ArmKind, ControlSettings, DHConvention, Drive, Friction,
+                                  Joint, JointLimits, Kinematics, Link, LoopBody, LoopStep, Motor,
+                                  NamedMove, PassiveLimit, Payload, RobotDescription,
                                   SingularityThresholds, Tool)
 from .errors import DescriptionError
 
@@ -93,7 +94,8 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     r = _Reader(source)
     top = r.mapping(data, '<file>' if not isinstance(data, dict) else '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
                                'singularity', 'control'},
-                    {'description', 'payload', 'assumptions', 'poses', 'moves'})
+                    {'description', 'payload', 'assumptions', 'poses', 'moves', 'kinematics',
+                     'loop_bodies'})
     if type(top['schema_version']) is not int or top['schema_version'] != SCHEMA_VERSION:
         r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
     name = r.string(top['name'], 'name')
@@ -149,11 +151,95 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     control = _parse_control(r, top['control'], dof)
     poses = _parse_poses(r, top.get('poses', {}) or {}, dof)
     moves = _parse_moves(r, top.get('moves', {}) or {}, dof, dict(poses))
+    kinematics = (_parse_kinematics(r, top['kinematics'], dof) if 'kinematics' in top
+                  else Kinematics())
+    loop_bodies = _parse_loop_bodies(r, top.get('loop_bodies', []) or [], dof,
+                                     {l.name for l in links} | {tool.name})
 
     return RobotDescription(name=name, description=description, gravity=gravity,
                             joints=joints, links=links, tool=tool, payload=payload,
                             singularity=singularity, assumptions=dict(assumptions),
-                            source=source, control=control, poses=poses, moves=moves)
+                            source=source, control=control, poses=poses, moves=moves,
+                            kinematics=kinematics, loop_bodies=loop_bodies)
+
+
+def _choice(r: _Reader, value: Any, key: str, enum):
+    try:
+        return enum(value)
+    except ValueError:
+        r.fail(key, f'must be one of {", ".join(enum)}, got {value!r}')
+
+
+def _parse_kinematics(r: _Reader, raw: Any, dof: int) -> Kinematics:
+    """kinematics: the DH convention, the arm's kind, the coupling q_s = G q, passive stops."""
+    keys = {'convention', 'kind', 'coupling', 'serial_joints'}
+    k = r.mapping(raw, 'kinematics', set(), keys)
+    convention = _choice(r, k.get('convention', DHConvention.STANDARD.value),
+                         'kinematics.convention', DHConvention)
+    kind = _choice(r, k.get('kind', ArmKind.SERIAL.value), 'kinematics.kind', ArmKind)
+    coupling = ()
+    if 'coupling' in k:
+        rows = k['coupling']
+        if not isinstance(rows, list) or len(rows) != dof:
+            r.fail('kinematics.coupling', f'must be {dof} rows of {dof} numbers (q_s = G q)')
+        coupling = tuple(r.vector(row, f'kinematics.coupling[{i}]', dof)
+                         for i, row in enumerate(rows))
+        if abs(np.linalg.det(np.array(coupling))) < 1e-9:
+            r.fail('kinematics.coupling', 'must be invertible (each motor moves the chain)')
+    names, passive = (), []
+    if 'serial_joints' in k:
+        items = k['serial_joints']
+        if not isinstance(items, list) or len(items) != dof:
+            r.fail('kinematics.serial_joints', f'must list the {dof} coordinates of q_s')
+        for i, item in enumerate(items):
+            key = f'kinematics.serial_joints[{i}]'
+            s = r.mapping(item, key, {'name'}, {'name', 'min', 'max'})
+            names += (_check_name(r, r.string(s['name'], f'{key}.name'), f'{key}.name'),)
+            if ('min' in s) != ('max' in s):
+                r.fail(key, 'a passive stop needs both min and max')
+            if 'min' in s:
+                lo, hi = r.number(s['min'], f'{key}.min'), r.number(s['max'], f'{key}.max')
+                if lo >= hi:
+                    r.fail(f'{key}.min', f'must be below max ({lo!r} >= {hi!r})')
+                passive.append(PassiveLimit(names[-1], i, lo, hi))
+        _check_unique(r, 'kinematics.serial_joints', list(names))
+    if kind is ArmKind.PARALLELOGRAM_SHOULDER and convention is not DHConvention.MODIFIED:
+        r.fail('kinematics.convention', f'kind {kind.value} is written in modified DH '
+               f'(seed 000, eq. 2.5): set convention: {DHConvention.MODIFIED.value}')
+    return Kinematics(convention, kind, coupling, names, tuple(passive))
+
+
+def _parse_loop_bodies(r: _Reader, raw: Any, dof: int, taken: set) -> tuple:
+    """loop_bodies: bodies of a closed loop off the chain, each placed by DH-like steps."""
+    if not isinstance(raw, list):
+        r.fail('loop_bodies', 'must be a list')
+    bodies = []
+    for i, item in enumerate(raw):
+        key = f'loop_bodies[{i}]'
+        b = r.mapping(item, key, {'name', 'from_frame', 'steps', 'mass', 'center_of_mass',
+                                  'inertia'})
+        name = _check_name(r, r.string(b['name'], f'{key}.name'), f'{key}.name')
+        if name in taken:
+            r.fail(f'{key}.name', f'{name!r} is already a link name')
+        taken = taken | {name}
+        frame = b['from_frame']
+        if type(frame) is not int or not 0 <= frame <= dof:
+            r.fail(f'{key}.from_frame', f'must be a DH frame index 0..{dof}, got {frame!r}')
+        if not isinstance(b['steps'], list) or not b['steps']:
+            r.fail(f'{key}.steps', 'must be a non-empty list of steps')
+        steps = []
+        for j, step in enumerate(b['steps']):
+            sk = f'{key}.steps[{j}]'
+            st = r.mapping(step, sk, set(), {'alpha', 'a', 'd', 'theta_offset', 'theta_of_joints'})
+            coefficients = (r.vector(st['theta_of_joints'], f'{sk}.theta_of_joints', dof)
+                            if 'theta_of_joints' in st else (0.0,) * dof)
+            steps.append(LoopStep(*(r.number(st.get(n, 0.0), f'{sk}.{n}')
+                                    for n in ('alpha', 'a', 'd', 'theta_offset')), coefficients))
+        link = _parse_link(r, {n: b[n] for n in ('name', 'mass', 'center_of_mass', 'inertia')},
+                           key)
+        bodies.append(LoopBody(name, frame, tuple(steps), link.mass, link.center_of_mass,
+                               link.inertia))
+    return tuple(bodies)
 
 
 def _parse_control(r: _Reader, raw: Any, dof: int) -> ControlSettings:
