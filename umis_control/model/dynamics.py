@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
+from . import _kernels, coupled_dynamics
 from .kinematics import forward_kinematics
 from .robot import RobotModel, check_joint_vector
 
@@ -33,6 +33,8 @@ def inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.
     q = check_joint_vector(model, q, 'q')
     qd = check_joint_vector(model, qd, 'qd')
     qdd = check_joint_vector(model, qdd, 'qdd')
+    if not model.is_standard_serial:        # actuated joints' torques, loop bodies included
+        return coupled_dynamics.coupled_inverse_dynamics(model, q, qd, qdd, gravity)
     return _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                          model.center_of_mass, model.inertia, q, qd, qdd,
                          base_acceleration(model, gravity))
@@ -41,6 +43,8 @@ def inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.
 def mass_matrix(model: RobotModel, q) -> np.ndarray:
     """M(q), symmetric positive definite (dof x dof)."""
     q = check_joint_vector(model, q, 'q')
+    if not model.is_standard_serial:
+        return coupled_dynamics.coupled_mass_matrix(model, q)
     return _kernels.mass_matrix(model.alpha, model.a, model.d, model.mass,
                                 model.center_of_mass, model.inertia, q)
 
@@ -90,9 +94,13 @@ def forward_dynamics(model: RobotModel, q, qd, tau, gravity: bool = True,
     tau = check_joint_vector(model, tau, 'tau')
     q = check_joint_vector(model, q, 'q')
     qd = check_joint_vector(model, qd, 'qd')
-    bias = _kernels.rnea(model.alpha, model.a, model.d, model.mass,
-                         model.center_of_mass, model.inertia, q, qd, np.zeros(model.dof),
-                         base_acceleration(model, gravity))
+    if not model.is_standard_serial:
+        bias = coupled_dynamics.coupled_inverse_dynamics(model, q, qd, np.zeros(model.dof),
+                                                         gravity)
+    else:
+        bias = _kernels.rnea(model.alpha, model.a, model.d, model.mass,
+                             model.center_of_mass, model.inertia, q, qd, np.zeros(model.dof),
+                             base_acceleration(model, gravity))
     if friction:
         bias = bias + friction_torque(model, qd)
     return np.linalg.solve(mass_matrix(model, q), tau - bias)
@@ -106,6 +114,8 @@ def kinetic_energy(model: RobotModel, q, qd) -> float:
 
 def potential_energy(model: RobotModel, q) -> float:
     """Gravitational potential energy -sum m_i g . p_ci (J), zero at the base origin."""
+    if not model.is_standard_serial:        # the loop bodies too
+        return coupled_dynamics.coupled_potential_energy(model, check_joint_vector(model, q))
     frames = forward_kinematics(model, q)
     energy = 0.0
     for i in range(model.dof):
@@ -126,6 +136,11 @@ class DynamicsWorkspace:
     __slots__ = ('model', 'gravity_base_acceleration', '_alpha', '_a', '_d', '_mass', '_com',
                  '_inertia', '_sp', '_sn', '_vp', '_vn')
 
+    def __new__(cls, model: RobotModel):
+        if cls is DynamicsWorkspace and not model.is_standard_serial:
+            cls = _CoupledDynamicsWorkspace     # a coupled chain or loop bodies: no kernels
+        return object.__new__(cls)
+
     def __init__(self, model: RobotModel):
         self.model = model
         self.gravity_base_acceleration = base_acceleration(model, True)
@@ -143,3 +158,11 @@ class DynamicsWorkspace:
     def friction_torque(self, qd: np.ndarray, *, viscous: bool = True) -> np.ndarray:
         """F(qd) (5.18) or (5.19), as :func:`friction_torque_unchecked`."""
         return _friction(self._sp, self._sn, self._vp, self._vn, qd, viscous)
+
+
+class _CoupledDynamicsWorkspace(DynamicsWorkspace):
+    """The workspace of a coupled chain (:mod:`coupled_dynamics`): the same interface."""
+    __slots__ = ()
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return coupled_dynamics.coupled_inverse_dynamics(self.model, q, qd, qdd, True)

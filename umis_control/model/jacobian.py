@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _kernels
+from . import _kernels, coupled_chain
 from .errors import SingularityError
 from .kinematics import Frame, forward_kinematics, frame_index
 from .robot import RobotModel, check_joint_vector
@@ -42,6 +42,9 @@ def jacobian_from_frames(frames: np.ndarray, point) -> np.ndarray:
 def geometric_jacobian(model: RobotModel, q, point: Frame = Frame.TOOL) -> np.ndarray:
     """J(q), 6 x dof, base frame: [v; w] = J qd (4.7), (4.14)."""
     frames = forward_kinematics(model, q)
+    if not model.is_standard_serial:        # with respect to the actuated joints: J_s G
+        return coupled_chain.point_jacobian(model, check_joint_vector(model, q),
+                                            _point(model, frames, point))
     return jacobian_from_frames(frames, _point(model, frames, point))
 
 
@@ -49,6 +52,10 @@ def jacobian_dot_qd(model: RobotModel, q, qd, point: Frame = Frame.TOOL) -> np.n
     """Jdot(q, qd) qd (6,): the point's [a; wd] when qdd = 0 and gravity is off."""
     qd = check_joint_vector(model, qd, 'qd')
     frames = forward_kinematics(model, q)
+    if not model.is_standard_serial:
+        offset = frames[model.dof, :3, :3].T @ (_point(model, frames, point)
+                                                 - frames[model.dof, :3, 3])
+        return coupled_chain.point_bias_acceleration(model, q, qd, offset)
     return _kernels.point_bias_acceleration(
         frames, np.ascontiguousarray(_point(model, frames, point)), qd)
 
@@ -62,6 +69,10 @@ class SingularityMeasures(NamedTuple):
 def singularity_measures(model: RobotModel, q) -> SingularityMeasures:
     """The seed's decomposition det J = det J11 det J22 (4.21) of a decoupled arm."""
     model.require_decoupled('singularity_measures')
+    if not model.is_standard_serial:        # det B, det E of J = [[B, 0], [D, E]] (000: 3.25)
+        arm, wrist = coupled_chain.block_measures(model, check_joint_vector(model, q),
+                                                  frame_index(model, Frame.WRIST_CENTRE))
+        return SingularityMeasures(arm, wrist)
     frames = forward_kinematics(model, q)
     wrist = frame_index(model, Frame.WRIST_CENTRE)
     w = frames[wrist, :3, 3]

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .description import RobotDescription, load_description
+from .description_records import ArmKind, DHConvention
 from .errors import NotDecoupledError
 
 __all__ = ['RobotModel', 'load_model', 'check_joint_vector', 'rpy_to_rotation']
@@ -47,6 +48,8 @@ class RobotModel:
     effort_limits: np.ndarray
     velocity_limits: np.ndarray
     friction_coefficients: np.ndarray = field(repr=False)
+    coupling: np.ndarray = None               # G in q_s = G q (dof x dof); the DH rows take q_s
+    is_standard_serial: bool = True           # standard DH, G = I, no loop bodies: the kernels
 
     @classmethod
     def from_description(cls, description: RobotDescription) -> 'RobotModel':
@@ -72,9 +75,14 @@ class RobotModel:
             velocity_limits=description.velocity_limits(),
             friction_coefficients=friction,
         )
+        structure = description.kinematics
+        arrays['coupling'] = (np.array(structure.coupling, dtype=float) if structure.coupling
+                              else np.eye(len(joints)))
         for value in arrays.values():
             value.setflags(write=False)
-        return cls(description=description, **arrays)
+        standard = (structure.convention is DHConvention.STANDARD
+                    and not structure.coupling and not description.loop_bodies)
+        return cls(description=description, is_standard_serial=standard, **arrays)
 
     @property
     def dof(self) -> int:
@@ -91,8 +99,15 @@ class RobotModel:
                 and abs(np.sin(self.alpha[3])) > 1e-9 and abs(np.sin(self.alpha[4])) > 1e-9)
 
     @property
+    def kind(self) -> ArmKind:
+        """The structure the description declares (``kinematics.kind``)."""
+        return self.description.kinematics.kind
+
+    @property
     def is_decoupled(self) -> bool:
         """Closed-form IK of section 3.3 applies: spherical wrist, a_1 = 0, sin(alpha_1) != 0."""
+        if self.kind is ArmKind.PARALLELOGRAM_SHOULDER:
+            return True     # its own closed form (seed 000, 2.21-2.29), checked there
         return self.has_spherical_wrist and self.a[0] == 0.0 and abs(np.sin(self.alpha[0])) > 1e-9
 
     def require_decoupled(self, what: str):
