@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .description_records import ArmKind
 from .errors import JointLimitError, UnreachablePoseError
 from .jacobian import singularity_measures
 from .kinematics import rotation_error, tool_pose
@@ -170,6 +171,9 @@ def inverse_kinematics(model: RobotModel, T_tool, reference=None) -> list:
     Solutions at a singularity are reported (``wrist_singular``, ``arm_singular``), with the
     free angle set from ``reference``.
     """
+    if model.kind is ArmKind.PARALLELOGRAM_SHOULDER:     # seed 000's closed form (2.21)-(2.29)
+        from .parallelogram_ik import inverse_kinematics_parallelogram
+        return inverse_kinematics_parallelogram(model, T_tool, reference)
     model.require_decoupled('inverse_kinematics')
     T_tool = np.asarray(T_tool, dtype=float)
     if T_tool.shape != (4, 4) or not np.isfinite(T_tool).all():
