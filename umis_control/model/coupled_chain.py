@@ -67,9 +67,14 @@ class _Body:
 
 @dataclass(frozen=True)
 class ChainTree:
-    """Steps 0..dof-1 are the DH chain (step i: frame i + 1), then the loop bodies' steps."""
+    """Steps 0..dof-1 are the DH chain (step i: frame i + 1), then the loop bodies' steps.
+
+    ``pre``, ``post``: the chain's steps' fixed parts as 4x4 transforms, for the poses alone.
+    """
     steps: tuple
     bodies: tuple                    # the links 1..dof, then the loop bodies
+    pre: tuple
+    post: tuple
 
 
 def _dh_step(convention: DHConvention, alpha: float, a: float, d: float, parent: int,
@@ -102,7 +107,10 @@ def chain_tree(model: RobotModel) -> ChainTree:
             parent = len(steps) - 1
         bodies.append(_Body(parent, body.mass, np.array(body.center_of_mass),
                             np.array(body.inertia)))
-    tree = ChainTree(tuple(steps), tuple(bodies))
+    chain = steps[:model.dof]
+    tree = ChainTree(tuple(steps), tuple(bodies),
+                     tuple(_homogeneous(s.pre_rotation, s.pre_translation) for s in chain),
+                     tuple(_homogeneous(s.post_rotation, s.post_translation) for s in chain))
     _TREES[model] = tree
     return tree
 
@@ -166,30 +174,45 @@ def serial_coordinates(model: RobotModel, q) -> np.ndarray:
     return model.coupling @ np.asarray(q, dtype=float)
 
 
+def _homogeneous(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = rotation, translation
+    return T
+
+
 def chain_frames(model: RobotModel, q) -> np.ndarray:
     """The stack of :func:`~umis_control.model.kinematics.forward_kinematics`: (dof + 2, 4, 4).
 
     Index 0 the base, i the DH frame i (link i; modified DH: the frame of joint i's axis),
     dof the flange, the last the tool point. q: the actuated joints, not checked.
     """
-    motion = chain_motion(model, q)
+    tree = chain_tree(model)
     n = model.dof
-    frames = np.zeros((n + 2, 4, 4))
-    frames[:, 3, 3] = 1.0
-    frames[0, :3, :3] = np.eye(3)
-    frames[1:n + 1, :3, :3] = motion.rotation[:n]
-    frames[1:n + 1, :3, 3] = motion.origin[:n]
+    theta = model.coupling @ np.asarray(q, dtype=float)        # q_s = G q (no offsets on the chain)
+    frames = np.empty((n + 2, 4, 4))
+    frames[0] = np.eye(4)
+    turn = np.eye(4)
+    for i in range(n):
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        turn[0, 0], turn[0, 1], turn[1, 0], turn[1, 1] = c, -s, s, c
+        frames[i + 1] = frames[i] @ tree.pre[i] @ turn @ tree.post[i]
     frames[n + 1] = frames[n] @ model.tool_transform
     return frames
 
 
-def point_jacobian(model: RobotModel, q, point) -> np.ndarray:
-    """J (6 x dof), base frame, of ``point`` (m, base frame) fixed to the last link: [v; w] = J qd."""
-    motion = chain_motion(model, q)
-    last = model.dof - 1
-    Jw = motion.angular_jacobian[last]
-    r = np.asarray(point, dtype=float) - motion.origin[last]
-    return np.vstack([motion.linear_jacobian[last] + np.cross(Jw.T, r).T, Jw])
+def point_jacobian(model: RobotModel, frames: np.ndarray, point) -> np.ndarray:
+    """J (6 x dof), base frame, of ``point`` (m, base frame) fixed to the last link:
+    [v; w] = J qd with qd the actuated joints' rates, J = J_s G.
+
+    ``frames``: :func:`chain_frames`. Joint i of the chain turns about z of DH frame i
+    (modified DH) or i - 1 (standard DH), through that frame's origin.
+    """
+    n = model.dof
+    axes = frames[1:n + 1] if model.description.kinematics.convention is DHConvention.MODIFIED \
+        else frames[:n]
+    z, o = axes[:, :3, 2], axes[:, :3, 3]
+    J_serial = np.vstack([np.cross(z, np.asarray(point, dtype=float) - o).T, z.T])
+    return J_serial @ model.coupling
 
 
 def point_bias_acceleration(model: RobotModel, q, qd, point_offset) -> np.ndarray:
@@ -228,7 +251,6 @@ def block_measures(model: RobotModel, q, wrist_centre_frame: int) -> BlockMeasur
     B = d(P)/d(q_1, q_2, q_3), the position rows of the first three columns; E the angular
     rows of the last three. ``wrist_centre_frame``: the DH frame whose origin is P.
     """
-    motion = chain_motion(model, q)
-    p = motion.origin[wrist_centre_frame - 1]
-    J = point_jacobian(model, q, p)
+    frames = chain_frames(model, q)
+    J = point_jacobian(model, frames, frames[wrist_centre_frame, :3, 3])
     return BlockMeasures(float(np.linalg.det(J[:3, :3])), float(np.linalg.det(J[3:, 3:])))

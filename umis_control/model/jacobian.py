@@ -43,8 +43,7 @@ def geometric_jacobian(model: RobotModel, q, point: Frame = Frame.TOOL) -> np.nd
     """J(q), 6 x dof, base frame: [v; w] = J qd (4.7), (4.14)."""
     frames = forward_kinematics(model, q)
     if not model.is_standard_serial:        # with respect to the actuated joints: J_s G
-        return coupled_chain.point_jacobian(model, check_joint_vector(model, q),
-                                            _point(model, frames, point))
+        return coupled_chain.point_jacobian(model, frames, _point(model, frames, point))
     return jacobian_from_frames(frames, _point(model, frames, point))
 
 
