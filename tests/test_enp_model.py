@@ -310,3 +310,17 @@ def test_singularity_determinants_are_the_seeds(enp, rng):
         m = singularity_measures(enp, q)
         assert m.arm == pytest.approx(L2 * L4 * k * math.cos(q[2] - q[1]), abs=1e-15)
         assert m.wrist == pytest.approx(-S[4], abs=1e-15)
+
+
+def test_the_urdf_generator_refuses_the_loop_instead_of_writing_a_wrong_chain(enp):
+    from umis_control.model import ModelError
+    from umis_control.model.urdf import urdf_string
+    with pytest.raises(ModelError, match='standard DH'):
+        urdf_string(enp.description)
+
+
+def test_the_loop_arms_workspace_keeps_the_friction_of_its_joints(enp, rng):
+    from umis_control.model import friction_torque
+    qd = rng.uniform(-2, 2, 6)
+    assert np.array_equal(DynamicsWorkspace(enp).friction_torque(qd), friction_torque(enp, qd))
+    assert friction_torque(enp, np.ones(6)) == pytest.approx([2.675] * 3 + [0.443] * 3)

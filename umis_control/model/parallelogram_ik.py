@@ -138,6 +138,31 @@ def _wrap_into_limits(model: RobotModel, q: np.ndarray, reference: np.ndarray) -
     return out
 
 
+def _same_angles(q_a: np.ndarray, q_b: np.ndarray) -> bool:
+    """Equal to _DUPLICATE_TOL, turns apart."""
+    gap = np.remainder(q_a - q_b + math.pi, _TWO_PI) - math.pi
+    return float(np.abs(gap).max()) < _DUPLICATE_TOL
+
+
+def _checked_solution(model: RobotModel, q: np.ndarray, T_tool: np.ndarray):
+    """q as an IKSolution: FK residuals, the stops it violates, det B and det E; None if
+    its pose is off by more than _RESIDUAL_TOL (a root lost to rounding)."""
+    reached = tool_pose(model, q)
+    position_error = float(np.linalg.norm(reached[:3, 3] - T_tool[:3, 3]))
+    orientation_error = rotation_error(reached[:3, :3], T_tool[:3, :3])
+    if max(position_error, orientation_error) > _RESIDUAL_TOL:
+        return None
+    q.setflags(write=False)
+    violated = violated_stops(model, q)
+    arm, wrist = singularity_measures(model, q)
+    margins = model.description.singularity
+    return IKSolution(q=q, within_limits=not violated, violated_joints=violated,
+                      arm_measure=arm, wrist_measure=wrist,
+                      arm_singular=abs(arm) < margins.arm_det_min,
+                      wrist_singular=abs(wrist) < margins.wrist_det_min,
+                      position_error=position_error, orientation_error=orientation_error)
+
+
 def inverse_kinematics_parallelogram(model: RobotModel, T_tool, reference=None) -> list:
     """Every solution (up to 4 shoulder x 2 wrist) reaching ``T_tool`` (4x4, base frame).
 
@@ -167,30 +192,15 @@ def inverse_kinematics_parallelogram(model: RobotModel, T_tool, reference=None) 
         for t4, t5, t6 in wrist_solutions(R_c6, hint[3]):
             q_s = np.array([s.theta_1, s.theta_2, s.alpha, t4, t5, t6])
             candidates.append(np.linalg.solve(model.coupling, q_s))
-    limits = model.description.singularity
     solutions = []
     for q in candidates:
         q = _wrap_into_limits(model, q, reference)
-        if any(np.max(np.abs(np.remainder(q - s.q + math.pi, _TWO_PI) - math.pi))
-               < _DUPLICATE_TOL for s in solutions):
-            continue
-        T = tool_pose(model, q)
-        pos_err = float(np.linalg.norm(T[:3, 3] - T_tool[:3, 3]))
-        rot_err = rotation_error(T[:3, :3], T_tool[:3, :3])
-        if pos_err > _RESIDUAL_TOL or rot_err > _RESIDUAL_TOL:
-            continue
-        violated = violated_stops(model, q)
-        measures = singularity_measures(model, q)
-        solutions.append(IKSolution(
-            q=q, within_limits=not violated, violated_joints=violated,
-            arm_measure=measures.arm, wrist_measure=measures.wrist,
-            arm_singular=abs(measures.arm) < limits.arm_det_min,
-            wrist_singular=abs(measures.wrist) < limits.wrist_det_min,
-            position_error=pos_err, orientation_error=rot_err))
+        if not any(_same_angles(q, known.q) for known in solutions):
+            solution = _checked_solution(model, q, T_tool)
+            if solution is not None:
+                solutions.append(solution)
     if not solutions:
         raise UnreachablePoseError('no inverse-kinematics solution reproduces the pose '
                                    '(at the boundary of the work space)')
     solutions.sort(key=lambda s: (not s.within_limits, float(np.linalg.norm(s.q - reference))))
-    for s in solutions:
-        s.q.setflags(write=False)
     return solutions

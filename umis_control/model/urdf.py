@@ -21,6 +21,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from .description import RobotDescription
+from .description_records import DHConvention
+from .errors import ModelError
 
 __all__ = ['urdf_string', 'write_urdf', 'revolute_joint_names', 'dh_frame_link_names']
 
@@ -68,6 +70,11 @@ def urdf_string(description: RobotDescription, payload_mass: float = 0.0) -> str
     """The URDF text. ``payload_mass`` (kg) puts a point mass at the tool point."""
     if not (payload_mass >= 0.0 and math.isfinite(payload_mass)):
         raise ValueError(f'payload_mass: must be a finite non-negative mass, got {payload_mass!r}')
+    k = description.kinematics
+    if k.convention is not DHConvention.STANDARD or k.coupling or description.loop_bodies:
+        raise ModelError(f'{description.source}: the URDF generator writes a serial chain in '
+                         'standard DH; this description has a coupling, loop bodies or modified '
+                         'DH (a closed-loop plant needs its own model)')
     names = dh_frame_link_names(description)
     out = ['<?xml version="1.0"?>',
            f'<!-- Generated from {description.source} by umis_control.model.urdf: do not edit. -->',
