@@ -19,6 +19,9 @@ from .kinematics import (Frame, ToolPose, euler_xyz_from_rotation, flange_pose,
                          forward_kinematics, frame_index, frame_pose, pose_from_xyz_euler,
                          pose_to_xyz_euler, rotation_from_euler_xyz, tool_pose, wrist_center)
 from .robot import RobotModel, check_joint_vector, load_model
+from .description_records import ArmKind, DHConvention
+from .coupled_chain import serial_coordinates, violated_stops
+from .parallelogram_ik import ShoulderSolution, shoulder_solutions, wrist_solutions
 
 __all__ = [
     'RobotDescription', 'load_description', 'default_description_path', 'RobotModel',
@@ -35,4 +38,6 @@ __all__ = [
     'potential_energy', 'base_acceleration', 'DynamicsWorkspace',
     'ModelError', 'DescriptionError', 'KinematicsError', 'UnreachablePoseError',
     'JointLimitError', 'SingularityError', 'NotDecoupledError',
+    'ArmKind', 'DHConvention', 'serial_coordinates', 'violated_stops', 'ShoulderSolution',
+    'shoulder_solutions', 'wrist_solutions',
 ]

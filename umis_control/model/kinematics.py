@@ -67,8 +67,9 @@ def forward_kinematics(model: RobotModel, q) -> np.ndarray:
     """Transforms of every frame in the base frame, shape (dof + 2, 4, 4).
 
     Index 0 is the base (identity), i is DH frame i (link i; index dof is the flange), and
-    the last is the tool point. q are the actuated joints; with a coupling (q_s = G q) the
-    DH frames are those of the serial-equivalent chain. Eq. (3.11), (3.19)-(3.20). :func:`frame_index` names them.
+    the last is the tool point. Eq. (3.11), (3.19)-(3.20). :func:`frame_index` names them.
+    q are the actuated joints; with a coupling (q_s = G q, ``kinematics.coupling``) the DH
+    frames are those of the serial-equivalent chain (:mod:`coupled_chain`).
     """
     q = check_joint_vector(model, q)
     if not model.is_standard_serial:        # coupled chain, modified DH, loop bodies

@@ -28,9 +28,12 @@ def rpy_to_rotation(rpy) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class RobotModel:
-    """Arrays of a serial revolute arm in standard DH, SI units.
+    """Arrays of a revolute arm, SI units.
 
-    ``alpha, a, d``: DH rows (3.5), the joint variable q_i being theta_i; ``mass`` (n,), ``center_of_mass`` (n, 3) and
+    ``alpha, a, d``: DH rows (3.5) in the description's convention (standard unless
+    ``kinematics.convention`` says modified), their variables q_s = ``coupling`` q with q the
+    actuated joints (G = I on a serial arm; ``is_standard_serial`` when the numba kernels
+    apply: standard DH, G = I, no loop bodies); ``mass`` (n,), ``center_of_mass`` (n, 3) and
     ``inertia`` (n, 3, 3) of link i in DH frame i; ``tool_transform``: flange -> tool point;
     ``gravity``: gravity vector in the base frame (m/s^2).
     """
