@@ -236,3 +236,13 @@ def test_motor_torques_of_the_chain_are_g_transpose_serial_torques(enp, rng):
         tau_s = inverse_dynamics(serial, G @ q, G @ qd, G @ qdd)
         assert np.allclose(inverse_dynamics(coupled, q, qd, qdd), G.T @ tau_s,
                            rtol=0.0, atol=1e-13)
+
+
+def test_a_perturbation_scales_the_loop_bodies_too(enp):
+    from umis_control.model.perturbation import perturb_description
+    d = enp.description
+    perturbed = perturb_description(d, 10.0, seed=3)
+    assert [b.name for b in perturbed.loop_bodies] == ['crank', 'coupler']
+    for before, after in zip(d.links + d.loop_bodies, perturbed.links + perturbed.loop_bodies):
+        assert 0.9 <= after.mass / before.mass <= 1.1 and after.mass != before.mass
+        assert after.center_of_mass == before.center_of_mass

@@ -16,7 +16,8 @@ __all__ = ['perturb_description']
 
 def perturb_description(description: RobotDescription, percent: float,
                         seed: int = 0) -> RobotDescription:
-    """Each link's mass and inertia scaled by its own factor (1 + u), u uniform in +-percent%.
+    """Each link's (and loop body's) mass and inertia scaled by its own factor (1 + u), u
+    uniform in +-percent%.
 
     The inertia is scaled as a whole, so it stays symmetric positive definite and keeps the
     triangle inequality; centres of mass are kept. ``percent = 0`` returns the description.
@@ -26,10 +27,12 @@ def perturb_description(description: RobotDescription, percent: float,
     if percent == 0.0:
         return description
     rng = np.random.default_rng(seed)
-    links = []
-    for link in description.links:
+    bodies = []
+    for body in description.links + description.loop_bodies:    # links first: same draws
         mass_factor, inertia_factor = 1.0 + rng.uniform(-percent, percent, 2) / 100.0
-        inertia = tuple(tuple(v * inertia_factor for v in row) for row in link.inertia)
-        links.append(dataclasses.replace(link, mass=link.mass * mass_factor, inertia=inertia))
-    return dataclasses.replace(description, links=tuple(links),
+        inertia = tuple(tuple(v * inertia_factor for v in row) for row in body.inertia)
+        bodies.append(dataclasses.replace(body, mass=body.mass * mass_factor, inertia=inertia))
+    n = len(description.links)
+    return dataclasses.replace(description, links=tuple(bodies[:n]),
+                               loop_bodies=tuple(bodies[n:]),
                                source=f'{description.source} (perturbed +-{percent:g}%, seed {seed})')
