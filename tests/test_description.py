@@ -224,3 +224,35 @@ def test_the_seed_results_file_holds_the_reference_figures():       # 001 tables
     assert SEED['table_9_1'] == {'response_time': 1.07e-3, 'hand_tuned': 1.19e-4}
     assert SEED['table_10_3']['computed_torque'][3] == 0.0245
     assert SEED['table_10_1']['initial'] == [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]
+
+
+# --- a file handed to us by anyone: read within bounds -------------------------------------
+@pytest.mark.parametrize('content, words', [
+    ('a: ' + '[' * 2000 + ']' * 2000 + '\n', 'nested more than 64 levels deep'),
+    ('name: x\nname: y\n', "key 'name' is given twice (lines 1 and 2)"),
+    ('a: [1, 2\n', 'is not valid YAML'),
+    (b'\xff\xfe bad', 'is not UTF-8 text'),
+    ('x' * (1 << 20 + 1), 'more than 1048576'),
+])
+def test_a_hostile_description_file_is_refused_with_the_reason(tmp_path, content, words):
+    path = tmp_path / 'bad.yaml'
+    (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
+    with pytest.raises(DescriptionError, match=re.escape(words)):
+        load_description(path)
+
+
+def test_a_device_or_a_directory_is_not_read(tmp_path):
+    for path, words in (('/dev/zero', 'is not a regular file'), (tmp_path, 'is not a regular file'),
+                        (tmp_path / 'none.yaml', 'cannot be read')):
+        with pytest.raises(DescriptionError, match=words):
+            load_description(path)
+
+
+def test_a_duplicate_key_deep_in_the_shipped_file_is_found(tmp_path):
+    text = default_description_path().read_text()
+    assert load_description(default_description_path())       # the shipped file: no duplicate
+    doubled = text.replace('joints:', 'joints:', 1) + '\njoints: []\n'
+    path = tmp_path / 'umis.yaml'
+    path.write_text(doubled)
+    with pytest.raises(DescriptionError, match="key 'joints' is given twice"):
+        load_description(path)

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
 from .description_records import (DH, ControlSettings, Drive, Friction, Joint, JointLimits, Link,
                                   Motor, NamedMove, Payload, RobotDescription,
                                   SingularityThresholds, Tool)
 from .description_schema import SCHEMA_VERSION, parse_description
 from .errors import DescriptionError
+from .yaml_file import YamlFileError, load_yaml_file
 
 __all__ = [
     'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
@@ -44,13 +43,7 @@ def load_description(path=None) -> RobotDescription:
     path = Path(path) if path is not None else default_description_path()
     source = str(path)
     try:
-        text = path.read_text(encoding='utf-8')
-    except OSError as exc:
-        raise DescriptionError(source, '<file>', f'cannot be read: {exc.strerror}') from None
-    except UnicodeDecodeError:
-        raise DescriptionError(source, '<file>', 'is not UTF-8 text') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DescriptionError(source, '<file>', f'is not valid YAML: {exc}') from None
+        data = load_yaml_file(path, 'robot description')
+    except YamlFileError as exc:
+        raise DescriptionError(source, '<file>', exc.message) from None
     return parse_description(data, source)

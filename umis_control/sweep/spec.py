@@ -100,14 +100,11 @@ def run_id(settings: dict) -> str:
 
 
 def load_spec(path: str) -> dict:
-    import yaml
+    from umis_control.model.yaml_file import YamlFileError, load_yaml_file
     try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f.read(1_000_000))
-    except OSError as exc:
-        raise SpecError(f'{path}: cannot read the sweep spec ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise SpecError(f'{path}: not valid YAML ({exc})') from None
+        data = load_yaml_file(path, 'sweep spec')
+    except YamlFileError as exc:
+        raise SpecError(str(exc)) from None
     return parse_spec(data, path)
 
 
