@@ -83,3 +83,26 @@ def test_log_levels_and_throttling_can_alternate_through_one_helper():
     for level, throttled in (('error', False), ('warn', False), ('info', False),
                              ('warn', True), ('error', True), ('error', False)):
         log(logger, level, f'{level} {throttled}', throttled=throttled)
+
+
+@pytest.mark.graph
+def test_string_values_reach_the_node_as_given_whatever_they_hold():
+    """`umis record -o '*'` used to die in rcl (an unquoted `*` is a YAML alias)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from umis_control.launcher import _ros_args
+    values = {'star': '*', 'empty': '', 'colon': 'a: b', 'bracket': '[x', 'quote': "it's \"q\"",
+              'list': ['*', 'a: b', ''], 'number_text': '1e3', 'flag': True, 'count': 3}
+    context = Context()
+    rclpy.init(context=context, args=['test', *_ros_args(values)],
+               domain_id=random.Random(os.getpid()).randint(30, 99))
+    try:
+        node = Node('args_test', context=context, start_parameter_services=False)
+        defaults = {str: 'default', list: ['default'], bool: False, int: 0}
+        for k, v in values.items():
+            node.declare_parameter(k, defaults[type(v)])     # the value must come from the args
+            assert node.get_parameter(k).value == v, k
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)

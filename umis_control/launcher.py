@@ -8,6 +8,7 @@ goals and follows the graph, is :class:`umis_control.monitor.Monitor` (re-export
 """
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -28,9 +29,11 @@ def _ros_args(params: dict) -> list:
     for k, v in params.items():
         if isinstance(v, bool):
             v = 'true' if v else 'false'
+        elif isinstance(v, str):
+            v = json.dumps(v)            # a YAML string whatever it holds ('*', ':', '[', '')
         elif isinstance(v, (list, tuple)):
             ints = all(isinstance(x, int) and not isinstance(x, bool) for x in v)
-            v = '[' + ', '.join(f"'{x}'" if isinstance(x, str) else str(int(x)) if ints
+            v = '[' + ', '.join(json.dumps(x) if isinstance(x, str) else str(int(x)) if ints
                                 else repr(float(x)) for x in v) + ']'
         args += ['-p', f'{k}:={v}']
     return args
