@@ -85,6 +85,16 @@ def test_urdf_written_and_loadable(tmp_path, capsys):
         pybullet.disconnect(client)
 
 
+def test_urdf_never_overwrites_a_file_unless_forced(tmp_path, capsys):
+    precious = tmp_path / 'run.mcap'
+    precious.write_bytes(b'a recording')
+    code, _, err = run(capsys, 'urdf', '-o', str(precious))
+    assert code == 2 and 'exists already, not overwriting' in err
+    assert precious.read_bytes() == b'a recording'
+    code, _, _ = run(capsys, 'urdf', '-o', str(precious), '--force')
+    assert code == 0 and precious.read_bytes().startswith(b'<?xml')
+
+
 def test_demo_json(capsys):
     code, out, _ = run(capsys, 'pose-report', '--json')
     assert code == 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -110,6 +111,8 @@ def cmd_urdf(args) -> int:
     if args.output == '-':
         sys.stdout.write(urdf_string(model.description, args.payload))
         return 0
+    if os.path.exists(args.output) and not args.force:
+        raise CliError(f'{args.output} exists already, not overwriting (--force to replace it)')
     path = write_urdf(model.description, args.output, args.payload)
     if args.json:
         print(json.dumps({'urdf': str(path)}))
@@ -183,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('urdf', help='write the URDF generated from the description')
     p.add_argument('-o', '--output', default='umis.urdf', help="output file, '-' for stdout")
     p.add_argument('--payload', type=_finite_float, default=0.0, help='payload at the tool (kg)')
+    p.add_argument('--force', action='store_true', help='replace an existing output file')
     _add_common(p)
     p.set_defaults(func=cmd_urdf)
 
