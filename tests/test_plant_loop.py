@@ -14,6 +14,7 @@ from umis_sim.plant_loop import PLANT_PARAMETERS, RESEND_PERIOD, PlantLoop, plan
 class FakePlant:
     dof = 2
     options = SimpleNamespace(time_step=0.0005)
+    description = SimpleNamespace(joints=[SimpleNamespace(limits=SimpleNamespace(effort=100.0))] * 2)
 
     def __init__(self):
         self.time, self.q, self.steps = 0.0, np.zeros(2), []
@@ -170,7 +171,12 @@ def test_malformed_drives_are_refused_with_the_reason():
     assert 'expected 3 finite values, got 2' in loop.take_drive(1, 0, [0.0, 1.0])
     assert 'finite' in loop.take_drive(1, 0, [0.0, np.nan, 1.0])
     assert 'expected 6 finite values' in loop.take_bus_drive(0, [0.0] * 5)
-    assert loop.collector.missing(0) == [1, 2]        # nothing taken
+    assert "beyond the joint's limit 100 N*m" in loop.take_drive(2, 0, [0.0, 1e6, 1.0])
+    assert 'brake 0.5: expected 0 or 1' in loop.take_drive(2, 0, [0.5, 1.0, 1.0])
+    assert 'cycle 7: the plant is at cycle 0' in loop.take_drive(2, 7, [0.0, 1.0, 1.0])
+    assert 'axis 2: a torque of 1e+06' in loop.take_bus_drive(0, [0.0, 1.0, 1.0, 0.0, 1e6, 1.0])
+    assert loop.refused_drives == 7
+    assert loop.collector.missing(0) == [1, 2]        # nothing taken, not even axis 1 of the bus
     assert loop.take_bus_drive(0, [0.0, 1.0, 1.0, 1.0, 2.0, 2.0]) == ''
     assert loop.collector.missing(0) == []
 

@@ -83,18 +83,38 @@ class PlantLoop:
         self.collector = DriveCollector(self.dof, periods_per_cycle)
         self.recorder_progress_ns = -1
         self.recorder_gone = False
+        self.refused_drives = 0
+        # a board saturates its torque to the joint's limit: a drive beyond it is not a board's
+        self.effort_limits = np.array([j.limits.effort for j in plant.description.joints])
         state = plant.read()
         self.samples = (np.tile(state.positions, (periods_per_cycle, 1)),
                         np.tile(state.velocities, (periods_per_cycle, 1)),
                         np.zeros((periods_per_cycle, self.dof)))
 
     # --- inputs ----------------------------------------------------------------------------
-    def take_drive(self, axis: int, cycle: int, data) -> str:
-        """One board's drive [brake, efforts...]; an error text if it is malformed (ignored)."""
+    def drive_problem(self, axis: int, cycle: int, data) -> str:
+        """Why a board's drive cannot be applied ('' if it can): its length, finite values, a
+        brake of 0 or 1, torques within the joint's limit (the board saturates to it), the
+        cycle being run (lockstep) or a recent one."""
         n = self.periods_per_cycle
         if len(data) != n + 1 or not np.isfinite(data).all():
-            return (f'joint_board_{axis}/drive: expected {n + 1} finite values, got {len(data)}; '
-                    'ignored')
+            return f'expected {n + 1} finite values, got {len(data)}'
+        if data[0] not in (0.0, 1.0):
+            return f'brake {data[0]!r}: expected 0 or 1'
+        limit = self.effort_limits[axis - 1]
+        if np.max(np.abs(data[1:])) > limit * (1 + 1e-12):
+            return (f'a torque of {np.max(np.abs(data[1:])):.6g} N*m is beyond the joint\'s limit '
+                    f'{limit:g} N*m (boards saturate to it)')
+        if not self.cycle - 1 <= cycle <= self.cycle:
+            return f'cycle {cycle}: the plant is at cycle {self.cycle}'
+        return ''
+
+    def take_drive(self, axis: int, cycle: int, data) -> str:
+        """One board's drive [brake, efforts...]; the reason if it is refused (ignored)."""
+        problem = self.drive_problem(axis, cycle, data)
+        if problem:
+            self.refused_drives += 1
+            return f'joint_board_{axis}/drive: {problem}; ignored'
         self.collector.take(axis, cycle, bool(data[0]), data[1:])
         return ''
 
@@ -103,9 +123,15 @@ class PlantLoop:
         n = self.periods_per_cycle + 1
         data = np.asarray(data)
         if data.size != n * self.dof or not np.isfinite(data).all():
+            self.refused_drives += 1
             return (f'joint_boards/drive: expected {n * self.dof} finite values ({self.dof} axes '
                     f'x [brake, {n - 1} efforts]), got {data.size}; ignored')
         rows = data.reshape(self.dof, n)
+        problems = [f'axis {a}: {p}' for a in range(1, self.dof + 1)
+                    if (p := self.drive_problem(a, cycle, rows[a - 1]))]
+        if problems:                          # the bus frame is one message: all or nothing
+            self.refused_drives += 1
+            return f'joint_boards/drive: {problems[0]}; ignored'
         for axis in range(1, self.dof + 1):
             row = rows[axis - 1]
             self.collector.take(axis, cycle, bool(row[0]), row[1:])
@@ -129,7 +155,8 @@ class PlantLoop:
     def figures(self) -> dict:
         return {'sim_time': round(self.plant.time, 4), 'cycles': self.cycle,
                 'late_cycles': self.late_cycles,
-                'worst_lateness_ms': round(self.worst_lateness * 1e3, 3)}
+                'worst_lateness_ms': round(self.worst_lateness * 1e3, 3),
+                'refused_drives': self.refused_drives}
 
     def lost_boards(self) -> str:
         return ','.join(map(str, sorted(self.collector.lost)))
