@@ -43,6 +43,11 @@ def spin_nodes(factory, label: str, on_exit=None, args=None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # the context was shut down (SIGINT, SIGTERM) while the executor or a callback was
+        # using it: rclpy then raises RuntimeError or RCLError from inside; a clean end
     finally:
         if nodes and on_exit is not None:
             on_exit(nodes)

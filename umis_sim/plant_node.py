@@ -147,9 +147,17 @@ def main(args=None):
             node.loop.run()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        if rclpy.ok():                   # a normal end (duration): the last cycle and figures
-            node.loop.finish()
-            node.spin(0.1)
+        except Exception:
+            if rclpy.ok():
+                raise
+            # shut down (SIGINT) while spinning or publishing: rclpy raises from inside
+        try:
+            if rclpy.ok():               # a normal end (duration): the last cycle and figures
+                node.loop.finish()
+                node.spin(0.1)
+        except Exception:
+            if rclpy.ok():
+                raise
         figures = ', '.join(f'{k} {v}' for k, v in node.loop.figures().items())
         print(f'plant: stopped ({node.mode}): {figures}, lost boards: '
               f'{node.loop.lost_boards() or "none"}', file=sys.stderr, flush=True)
