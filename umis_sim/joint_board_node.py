@@ -59,8 +59,10 @@ class JointBoardNode(Node):
             self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(p.axis), topics.CONTROL_QOS)
             self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
             self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
-        self.create_service(Trigger, topics.board_reset_service(p.axis), self.on_reset)
-        self.create_service(Trigger, topics.board_fault_service(p.axis), self.on_inject_fault)
+        self.create_service(Trigger, topics.board_reset_service(p.axis), self.on_reset,
+                            qos_profile=topics.SERVICE_QOS)
+        self.create_service(Trigger, topics.board_fault_service(p.axis), self.on_inject_fault,
+                            qos_profile=topics.SERVICE_QOS)
         self.create_timer(CHECK_PERIOD, self.check_controller)
         self.publish_diagnostics('started')
 
