@@ -25,7 +25,8 @@ from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
 from .board import BoardConfig, BoardReport, BoardState, JointBoard
 from .injection import FaultyLink, LinkFaults
 
-__all__ = ['BoardCycle', 'Drive', 'CONTROLLER_GONE', 'BOARD_PARAMETERS', 'build_board_cycle']
+__all__ = ['BoardCycle', 'Drive', 'CONTROLLER_GONE', 'BOARD_PARAMETERS', 'BOARDS_PROCESS_PARAMETERS',
+           'build_board_cycle']
 
 
 def _positive(value):
@@ -63,6 +64,12 @@ BOARD_PARAMETERS = ParameterSchema(
               'repeated or delayed', low=0.0),
     Parameter('inject_axes', [0], 'fault injection: the axes it applies to ([0]: all)'),
 )
+
+# the joint_boards process (every board of the description, one executor)
+BOARDS_PROCESS_PARAMETERS = ParameterSchema(
+    BOARD_PARAMETERS['config'], BOARD_PARAMETERS['periods_per_cycle'],
+    Parameter('bus', True, 'one combined frame each way for all boards (joint_boards/state, '
+              'joint_boards/drive) instead of per-axis topics'))
 
 
 def build_board_cycle(p, description) -> 'BoardCycle':

@@ -3,9 +3,8 @@
     ros2 run umis joint_board --ros-args -p axis:=3     # one board, alone
     ros2 run umis joint_boards                          # all six in one process
 
-Per cycle: this axis's encoder samples from the plant's frame in, the measured position and
-velocity out; the controller's command in, the torques of the next servo periods out (in
-lockstep, once the command answering the report has come, while the controller is alive).
+Per cycle: encoder samples in, the measured position and velocity out; the controller's
+command in, the torques of the next servo periods out (the handshake: the core's).
 """
 from __future__ import annotations
 
@@ -20,12 +19,12 @@ from std_srvs.srv import Trigger
 from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
-from umis_msgs_py.parameters import Parameter as SchemaParameter, ParameterSchema
+from umis_msgs_py.parameters import ParameterSchema
 from umis_msgs_py.params import StartupError, declare_schema
 from umis_msgs_py.runner import spin_nodes
 from umis_sim.board import BoardState
 from umis_sim.board_bus_node import BoardBus
-from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle
+from umis_sim.board_cycle import BOARD_PARAMETERS, BOARDS_PROCESS_PARAMETERS, build_board_cycle
 
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
@@ -171,10 +170,7 @@ def _one_board():
 def _all_boards():
     from rclpy.parameter import Parameter
     probe = Node('joint_boards', namespace='/umis', start_parameter_services=False)
-    p = declare_schema(probe, ParameterSchema(
-        BOARD_PARAMETERS['config'], BOARD_PARAMETERS['periods_per_cycle'],
-        SchemaParameter('bus', True, 'one combined frame each way for all boards '
-                        '(joint_boards/state, joint_boards/drive) instead of per-axis topics')))
+    p = declare_schema(probe, BOARDS_PROCESS_PARAMETERS)
     probe.destroy_node()
     try:
         names = load_description(p.config or None).joint_names
