@@ -256,3 +256,13 @@ def test_a_duplicate_key_deep_in_the_shipped_file_is_found(tmp_path):
     path.write_text(doubled)
     with pytest.raises(DescriptionError, match="key 'joints' is given twice"):
         load_description(path)
+
+
+def test_merge_keys_may_be_overridden_but_not_repeated(tmp_path):
+    from umis_control.model.yaml_file import YamlFileError, load_yaml_file
+    path = tmp_path / 'merge.yaml'
+    path.write_text('base: &b {x: 1, y: 2}\nother:\n  <<: *b\n  y: 3\n')
+    assert load_yaml_file(path) == {'base': {'x': 1, 'y': 2}, 'other': {'x': 1, 'y': 3}}
+    path.write_text('base: &b {x: 1}\nother:\n  <<: *b\n  y: 3\n  y: 4\n')
+    with pytest.raises(YamlFileError, match="key 'y' is given twice"):
+        load_yaml_file(path)

@@ -26,6 +26,8 @@ class _UniqueKeyLoader(yaml.SafeLoader):
     def construct_mapping(self, node, deep=False):
         seen = {}
         for key_node, _ in node.value:
+            if key_node.tag == 'tag:yaml.org,2002:merge':
+                continue                 # `<<: *anchor`: its keys may be overridden here
             key = self.construct_object(key_node, deep=True)
             try:
                 hash(key)
