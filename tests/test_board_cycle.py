@@ -216,3 +216,25 @@ def test_a_command_from_the_future_or_not_finite_is_refused():
         assert 'answers no report made' in bc.rejections[-1]
     assert bc.pending and bc.board.rejected_commands == 6                # still waiting, counted
     assert bc.command(0.0, 1.0).cycle == 0                               # the real one releases it
+
+
+def test_a_second_publisher_of_commands_refuses_them_all_and_the_watchdog_brakes():
+    bc = _cycle()
+    _frame(bc, 0)
+    bc.command(0.0, 5.0)
+    _frame(bc, 1)
+    _frame(bc, 2)
+    assert bc.pending                                     # waits for the answer to report 1
+    reason, drive = bc.command_sources(2, ['/umis/controller', '/rogue'])
+    assert '2 publishers of effort commands (/umis/controller, /rogue)' in reason
+    assert drive is not None and drive.cycle == 2         # the waiting cycle goes out: no deadlock
+    assert bc.command_sources(2, ['/umis/controller', '/rogue']) == ('', None)   # said once
+    assert bc.command(T, 50.0) is None and 'only the controller may command' in bc.rejections[-1]
+    for k in range(3, 9):                                 # no wait, no command: the watchdog trips
+        report, drive, _ = _frame(bc, k)
+        assert drive is not None
+    assert bc.board.state is BoardState.FAULT and '2 publishers' in bc.board.fault_reason
+    assert dict(bc.diagnostic_values())['untrusted'].startswith('2 publishers')
+    reason, _ = bc.command_sources(1)
+    assert 'taken again' in reason and not bc.untrusted
+    assert bc.reset()[0]                                  # the operator's reset, then it drives

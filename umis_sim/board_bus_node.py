@@ -47,8 +47,9 @@ class BoardBus(Node):
         self._publish_drive(drive)
 
     def on_command(self, msg):
+        publishers = self.count_publishers(topics.EFFORT_COMMAND)    # once for every board
         for b in self.boards:
-            b.on_command(msg)
+            b.on_command(msg, publishers)
 
     def report(self, axis, position, velocity, effort):
         self.segment.report(axis, position, velocity, effort)

@@ -135,6 +135,7 @@ class BoardCycle:
         self.last_command_stamp = -1.0
         self.ignored_repeats = 0
         self.rejected_frames = 0
+        self.untrusted = ''                # why commands are refused (a second publisher)
         self.rejections: List[str] = []    # why values were refused, for the node's log
         self.published_state = board.state          # the state the diagnostics last said
         self.status_every = int(round(1.0 / self.cycle_period))     # cycles: 1 s
@@ -183,7 +184,7 @@ class BoardCycle:
         self.report = self.board.process_samples(positions, velocities)
         # cycle 0 waits for the command answering report 0, then commands lag `latency`
         self.required_stamp = max(0.0, t - self.latency * self.cycle_period)
-        if (self.lockstep and self.board.state is not BoardState.FAULT
+        if (self.lockstep and self.board.state is not BoardState.FAULT and not self.untrusted
                 and self.last_command_stamp < self.required_stamp - 1e-12
                 and (self.controller_present or (self.wait_for_controller and not self.controller_seen))):
             self.pending = True
@@ -207,6 +208,10 @@ class BoardCycle:
     def command(self, stamp: float, effort) -> Optional[Drive]:
         """A command stamped with the report instant it answers (``effort`` None: the message
         had none for this joint, already rejected). The drive it releases, if any."""
+        if self.untrusted:
+            self.board.reject(f'{self.board.config.joint_name}: {self.untrusted}')
+            self.rejections.append(self.board.last_rejection)
+            return None
         if not (math.isfinite(stamp) and 0.0 <= stamp <= self.cycle_time + 1e-9) or self.cycle < 0:
             self.board.reject(f'{self.board.config.joint_name}: command stamped {stamp!r} s answers '
                               f'no report made (the last at {self.cycle_time:.4f} s)')
@@ -244,6 +249,24 @@ class BoardCycle:
             self.board.reject(reason)
             self.rejections.append(reason)
         return self.command(stamp, effort)
+
+    def command_sources(self, publishers: int, names=()) -> tuple:
+        """How many nodes publish effort commands (the middleware's answer). Only the
+        controller may: with more than one, every command is refused (the board cannot tell
+        which is which) and a waiting cycle goes out without one, so the watchdog brakes the
+        joint. Returns (reason to report, or '' if nothing changed; the drive released)."""
+        if publishers > 1:
+            if self.untrusted:
+                return '', None
+            self.untrusted = (f'{publishers} publishers of effort commands '
+                              f'({", ".join(names) or "unnamed"}): only the controller may command '
+                              'the arm; every command refused until one remains')
+            self.board.silence_cause = self.untrusted     # what the watchdog will name
+            return self.untrusted, (self.finish() if self.pending else None)
+        if self.untrusted:
+            self.untrusted = ''
+            return 'one publisher of effort commands again: commands are taken again', None
+        return '', None
 
     def controller_presence(self, present: bool) -> Optional[Drive]:
         """The middleware's answer (a liveness check, not a timeout). Returns the drive of a
@@ -295,7 +318,8 @@ class BoardCycle:
                   ('ignored_repeats', str(self.ignored_repeats)),
                   ('rejected_frames', str(self.rejected_frames)),
                   ('stale_cycles', str(b.stale_cycles)),
-                  ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}')]
+                  ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}'),
+                  ('untrusted', self.untrusted)]
         if link.faults.active:
             values += [('injected_drops', str(link.dropped)),
                        ('injected_duplicates', str(link.duplicated)),

@@ -21,7 +21,7 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.parameters import ParameterSchema
 from umis_msgs_py.params import StartupError, declare_schema
-from umis_msgs_py.runner import spin_nodes
+from umis_msgs_py.runner import log, spin_nodes
 from umis_sim.board import BoardState
 from umis_sim.board_bus_node import BoardBus
 from umis_sim.board_cycle import BOARD_PARAMETERS, BOARDS_PROCESS_PARAMETERS, build_board_cycle
@@ -118,9 +118,24 @@ class JointBoardNode(Node):
             self._send_drive(drive)      # nobody will answer: the watchdog decides, in sim time
 
     # --- controller side: commands to core calls ----------------------------------------
-    def on_command(self, msg: JointState):
+    def on_command(self, msg: JointState, publishers: int = 0):
+        """A command; ``publishers``: how many nodes publish commands (the bus counts once for
+        every board; 0: count here). More than one: refused, reported (command_sources)."""
+        self.check_sources(publishers or self.count_publishers(topics.EFFORT_COMMAND))
         drive = self.core.command_for(topics.stamp_to_ns(msg.header.stamp) * 1e-9, msg.name, msg.effort)
         self._log_rejections()
+        if drive is not None:
+            self._send_drive(drive)
+
+    def check_sources(self, publishers: int):
+        names = ()
+        if publishers > 1:
+            names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                     for i in self.get_publishers_info_by_topic(topics.EFFORT_COMMAND)]
+        reason, drive = self.core.command_sources(publishers, names)
+        if reason:
+            log(self.get_logger(), 'error' if publishers > 1 else 'warn', f'{self.joint_name}: {reason}')
+            self.publish_diagnostics(reason)
         if drive is not None:
             self._send_drive(drive)
 
@@ -148,7 +163,8 @@ class JointBoardNode(Node):
     def publish_diagnostics(self, message: str):
         arr = DiagnosticArray()
         topics.set_stamp(arr.header.stamp, int(round(self.core.cycle_time * 1e9)))
-        st = DiagnosticStatus(level=_LEVEL[self.board.state], name=f'umis/joint_board_{self.axis}',
+        level = DiagnosticStatus.ERROR if self.core.untrusted else _LEVEL[self.board.state]
+        st = DiagnosticStatus(level=level, name=f'umis/joint_board_{self.axis}',
                               hardware_id=self.joint_name, message=message)
         st.values = [KeyValue(key=k, value=v) for k, v in self.core.diagnostic_values()]
         arr.status = [st]
