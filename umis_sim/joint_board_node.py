@@ -31,8 +31,8 @@ _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: Diagnost
 
 
 class JointBoardNode(Node):
-    """One board. With ``bus`` (a :class:`umis_sim.board_bus_node.BoardBus`), its frame, command, report and drive go
-    through the bus's combined topics; its services and diagnostics stay its own."""
+    """One board; with ``bus`` (umis_sim.board_bus_node.BoardBus) its frame, command, report
+    and drive go through the bus's combined topics, its services and diagnostics stay its own."""
 
     def __init__(self, axis=None, overrides=None, bus=None, **kwargs):
         name = f'joint_board_{axis}' if axis else 'joint_board'
@@ -58,10 +58,9 @@ class JointBoardNode(Node):
             self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(p.axis), topics.CONTROL_QOS)
             self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
             self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
-        self.create_service(Trigger, topics.board_reset_service(p.axis), self.on_reset,
-                            qos_profile=topics.SERVICE_QOS)
-        self.create_service(Trigger, topics.board_fault_service(p.axis), self.on_inject_fault,
-                            qos_profile=topics.SERVICE_QOS)
+        for service, answer in ((topics.board_reset_service(p.axis), self.on_reset),
+                                (topics.board_fault_service(p.axis), self.on_inject_fault)):
+            self.create_service(Trigger, service, answer, qos_profile=topics.SERVICE_QOS)
         self.create_timer(CHECK_PERIOD, self.check_controller)
         self.publish_diagnostics('started')
 
@@ -148,17 +147,13 @@ class JointBoardNode(Node):
 
     def on_reset(self, request, response):
         response.success, response.message = self.core.reset()
-        if response.success:
-            self.publish_diagnostics('reset')
-        return response
+        return self.publish_diagnostics('reset') or response if response.success else response
 
     def on_inject_fault(self, request, response):
         """Fault injection for tests and drills: the board faults as a real drive would."""
-        reason = self.core.inject_fault()
-        self.get_logger().error(reason)
-        self.publish_diagnostics(reason)
-        response.success, response.message = True, reason
-        return response
+        response.success, response.message = True, self.core.inject_fault()
+        self.get_logger().error(response.message)
+        return self.publish_diagnostics(response.message) or response
 
     def publish_diagnostics(self, message: str):
         arr = DiagnosticArray()
