@@ -13,7 +13,7 @@ from numba import njit
 
 from ._blas_order import (dot3, fma, hypot, matmul_into, matvec3, norm3, norm_difference,
                           np_remainder, py_remainder)
-from ._kernels import link_frames
+from ._kernels import link_frames, link_frames_into
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 
@@ -107,7 +107,7 @@ def _triple_cross(ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(**_OPTS)
-def _measures(F):
+def measures_from_frames(F):
     """det J11 and det J22 from the frames, as jacobian.singularity_measures (4.21)-(4.34)."""
     wx, wy, wz = F[4, 0, 3], F[4, 1, 3], F[4, 2, 3]
     cols = np.empty((3, 3))
@@ -121,6 +121,18 @@ def _measures(F):
                         cols[2, 0], cols[2, 1], cols[2, 2])
     wrist = _triple_cross(F[3, 0, 2], F[3, 1, 2], F[3, 2, 2], F[4, 0, 2], F[4, 1, 2],
                           F[4, 2, 2], F[5, 0, 2], F[5, 1, 2], F[5, 2, 2])
+    return arm, wrist
+
+
+@njit(**_OPTS)
+def measures_of_rows(alpha, a, d, Q, tool):
+    """det J11 and det J22 (two arrays (N,)) of every row of Q (N, 6)."""
+    arm, wrist = np.empty(Q.shape[0]), np.empty(Q.shape[0])
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    frames = np.empty((Q.shape[1] + 2, 4, 4))
+    for k in range(Q.shape[0]):
+        link_frames_into(ca, sa, a, d, Q[k], tool, frames)
+        arm[k], wrist[k] = measures_from_frames(frames)
     return arm, wrist
 
 
@@ -259,7 +271,7 @@ def ik_solutions(alpha, a, d, tool, tool_inv, lower, upper, reach, arm_det_min,
         Q[count] = q
         for i in range(6):
             inside[count, i] = (q[i] >= lower[i]) and (q[i] <= upper[i])
-        arm_m, wrist_m = _measures(frames)
+        arm_m, wrist_m = measures_from_frames(frames)
         marks[count, 0], marks[count, 1] = arm_m, wrist_m
         marks[count, 2], marks[count, 3] = pos_err, rot_err
         count += 1

@@ -15,7 +15,8 @@ from . import _kernels
 from .kinematics import forward_kinematics
 from .robot import RobotModel, check_joint_vector
 
-__all__ = ['inverse_dynamics', 'mass_matrix', 'coriolis_centrifugal', 'gravity_torque',
+__all__ = ['inverse_dynamics', 'inverse_dynamics_many', 'mass_matrix', 'coriolis_centrifugal',
+           'gravity_torque',
            'friction_torque', 'friction_torque_unchecked', 'forward_dynamics', 'kinetic_energy',
            'potential_energy', 'base_acceleration', 'DynamicsWorkspace']
 
@@ -36,6 +37,23 @@ def inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.
     return _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                          model.center_of_mass, model.inertia, q, qd, qdd,
                          base_acceleration(model, gravity))
+
+
+def inverse_dynamics_many(model: RobotModel, Q, QD, QDD, gravity: bool = True) -> np.ndarray:
+    """:func:`inverse_dynamics` of every row of Q, QD, QDD (N, dof): torques (N, dof).
+
+    The same numbers as one call per row, bit for bit."""
+    rows = []
+    for X, what in ((Q, 'q'), (QD, 'qd'), (QDD, 'qdd')):
+        X = np.ascontiguousarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != model.dof or not np.isfinite(X).all():
+            raise ValueError(f'{what}: expected finite rows of {model.dof} joint values, '
+                             f'got shape {X.shape}')
+        rows.append(X)
+    if not rows[0].shape == rows[1].shape == rows[2].shape:
+        raise ValueError('q, qd, qdd: expected the same number of rows')
+    return _kernels.rnea_rows(model.alpha, model.a, model.d, model.mass, model.center_of_mass,
+                              model.inertia, *rows, base_acceleration(model, gravity))
 
 
 def mass_matrix(model: RobotModel, q) -> np.ndarray:

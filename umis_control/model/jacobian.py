@@ -10,13 +10,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _kernels
+from . import _ik_kernels, _kernels
 from .errors import SingularityError
 from .kinematics import Frame, forward_kinematics, frame_index
 from .robot import RobotModel, check_joint_vector
 
 __all__ = ['jacobian_from_frames', 'geometric_jacobian', 'jacobian_dot_qd', 'SingularityMeasures',
-           'singularity_measures', 'check_singularity', 'joint_rates_from_twist',
+           'singularity_measures', 'singularity_measures_many', 'check_singularity',
+           'joint_rates_from_twist',
            'joint_accelerations_from_twist']
 
 
@@ -72,6 +73,18 @@ def singularity_measures(model: RobotModel, q) -> SingularityMeasures:
     return SingularityMeasures(_triple(*cols), _triple(frames[wrist - 1, :3, 2],
                                                        frames[wrist, :3, 2],
                                                        frames[wrist + 1, :3, 2]))
+
+
+def singularity_measures_many(model: RobotModel, Q) -> SingularityMeasures:
+    """:func:`singularity_measures` of every row of Q (N, dof): arrays arm (N,) and wrist (N,)."""
+    model.require_decoupled('singularity_measures')
+    Q = np.ascontiguousarray(Q, dtype=float)
+    if Q.ndim != 2 or Q.shape[1] != model.dof or not np.isfinite(Q).all():
+        raise ValueError(f'configurations: expected finite rows of {model.dof} joint values, '
+                         f'got shape {Q.shape}')
+    arm, wrist = _ik_kernels.measures_of_rows(model.alpha, model.a, model.d, Q,
+                                              model.tool_transform)
+    return SingularityMeasures(arm, wrist)
 
 
 def _cross(a, b):

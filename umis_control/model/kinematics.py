@@ -14,6 +14,7 @@ from . import _kernels
 from .robot import RobotModel, check_joint_vector
 
 __all__ = ['Frame', 'frame_index', 'frame_pose', 'forward_kinematics', 'flange_pose', 'tool_pose',
+           'tool_poses',
            'wrist_center',
            'euler_xyz_from_rotation', 'rotation_from_euler_xyz', 'ToolPose', 'pose_to_xyz_euler',
            'pose_from_xyz_euler', 'rotation_error']
@@ -77,6 +78,15 @@ def forward_kinematics(model: RobotModel, q) -> np.ndarray:
 def frame_pose(model: RobotModel, q, frame) -> np.ndarray:
     """Pose (4x4, base frame) of a named :class:`Frame` at joint angles q."""
     return forward_kinematics(model, q)[frame_index(model, frame)]
+
+
+def tool_poses(model: RobotModel, Q) -> np.ndarray:
+    """Tool poses (N, 4, 4) of N configurations Q (N, dof): tool_pose of each row, bit for bit."""
+    Q = np.ascontiguousarray(Q, dtype=float)
+    if Q.ndim != 2 or Q.shape[1] != model.dof or not np.isfinite(Q).all():
+        raise ValueError(f'configurations: expected finite rows of {model.dof} joint values, '
+                         f'got shape {Q.shape}')
+    return _kernels.tool_poses(model.alpha, model.a, model.d, Q, model.tool_transform)
 
 
 def flange_pose(model: RobotModel, q) -> np.ndarray:

@@ -25,10 +25,11 @@ from umis_control.model import (Frame, KinematicsError, RobotModel, SingularityE
                                 joint_accelerations_from_twist, joint_rates_from_twist,
                                 tool_pose)
 
+from . import _sampling
 from .polynomial import PiecewiseQuintic, Quintic
 
 __all__ = ['rotation_vector', 'rotation_from_vector', 'CartesianPath', 'track_ik',
-           'joint_samples', 'bounded_deviation_knots', 'JointSamples']
+           'joint_samples', 'joint_samples_reference', 'bounded_deviation_knots', 'JointSamples']
 
 
 def rotation_vector(R) -> np.ndarray:
@@ -152,11 +153,56 @@ class JointSamples:
         self.fallback_samples = fallback_samples     # indices computed by differentiation
 
 
-def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float) -> JointSamples:
-    """Sample ``path`` every ``period`` s from its start: IK, (4.17), (6.8), fallback."""
+def _sample_times(path: CartesianPath, period: float) -> np.ndarray:
     n_steps = int(round(path.duration / period))
     times = path.times[0] + np.arange(n_steps + 1) * period
     times[-1] = min(times[-1], path.times[-1])
+    return times
+
+
+def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float) -> JointSamples:
+    """Sample ``path`` every ``period`` s from its start: IK, (4.17), (6.8), fallback.
+
+    Compiled (:mod:`._sampling`); the numbers are :func:`joint_samples_reference`'s, bit for
+    bit. A model without the decoupled wrist (no singularity measures) takes the reference.
+    """
+    if not model.is_decoupled or model.dof != 6:
+        return joint_samples_reference(model, path, q_start, period)
+    times = _sample_times(path, period)
+    rotations = path._rotations
+    limits = model.description.singularity
+    status, k, q, qd, qdd, poses, fallback = _sampling.sample_path(
+        model.alpha, model.a, model.d, model.tool_transform, limits.arm_det_min,
+        limits.wrist_det_min, path.times,
+        np.array([seg.coefficients for seg in path.position.segments]),
+        np.array([R0 for R0, _, _ in rotations]), np.array([r for _, r, _ in rotations]),
+        np.array([R0 @ r for R0, r, _ in rotations]),           # as evaluate() computes it
+        np.array([sc.coefficients for _, _, sc in rotations]),
+        np.array([(sc.t0, sc.tf) for _, _, sc in rotations]),
+        times, np.array(q_start, dtype=float), float(period))
+    if status == _sampling.SINGULAR_JACOBIAN:
+        raise KinematicsError('inverse kinematics: singular Jacobian on the path')
+    if status == _sampling.NO_CONVERGENCE:
+        raise KinematicsError('inverse kinematics: no convergence on the path (pose out of reach)')
+    if status == _sampling.SINGULAR_SOLVE:
+        raise np.linalg.LinAlgError('Singular matrix')
+    fallback = [int(i) for i in np.flatnonzero(fallback)]
+    _differentiate_fallback(q, qd, qdd, times, fallback)
+    return JointSamples(times, q, qd, qdd, poses, fallback)
+
+
+def _differentiate_fallback(q, qd, qdd, times, fallback):
+    if fallback:       # differentiate the joint positions (§6.3, last paragraph)
+        dq = np.gradient(q, times, axis=0)
+        ddq = np.gradient(dq, times, axis=0)
+        for k in fallback:
+            qd[k], qdd[k] = dq[k], ddq[k]
+
+
+def joint_samples_reference(model: RobotModel, path: CartesianPath, q_start,
+                            period: float) -> JointSamples:
+    """:func:`joint_samples` in Python, sample by sample: the reference it is tested against."""
+    times = _sample_times(path, period)
     n = model.dof
     q = np.empty((len(times), n))
     qd = np.empty_like(q)
@@ -176,11 +222,7 @@ def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float
             qd[k] = qd[k - 1] if k else 0.0
             qdd[k] = 0.0
         guess = q[k] + qd[k] * period + 0.5 * qdd[k] * period ** 2
-    if fallback:       # differentiate the joint positions (§6.3, last paragraph)
-        dq = np.gradient(q, times, axis=0)
-        ddq = np.gradient(dq, times, axis=0)
-        for k in fallback:
-            qd[k], qdd[k] = dq[k], ddq[k]
+    _differentiate_fallback(q, qd, qdd, times, fallback)
     return JointSamples(times, q, qd, qdd, poses, fallback)
 
 

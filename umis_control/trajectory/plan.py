@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from umis_control.model import (JointLimitError, KinematicsError, UnreachablePoseError,
-                                friction_torque, inverse_dynamics, inverse_kinematics,
-                                nearest_solution, singularity_measures, tool_pose)
+                                friction_torque_unchecked, inverse_dynamics_many,
+                                inverse_kinematics, nearest_solution, singularity_measures_many,
+                                tool_pose, tool_poses)
 from umis_control.model.robot import RobotModel, check_joint_vector
 
 from .cartesian import CartesianPath, bounded_deviation_knots, joint_samples
@@ -86,8 +87,8 @@ def plan_joint_move(model: RobotModel, q_start, targets, times, period: float) -
     times = np.concatenate([[0.0], times])
     spline = PiecewiseQuintic(times, np.vstack([q_start] + pts))
     grid = _grid(times[-1], period)
-    q, qd, qdd = (np.array(x) for x in zip(*(spline.evaluate(t) for t in grid)))
-    poses = np.array([tool_pose(model, qi) for qi in q])
+    q, qd, qdd = spline.evaluate_many(grid)
+    poses = tool_poses(model, q)
     return Trajectory('joint', period, grid, q, qd, qdd, poses,
                       {'points': len(pts)})
 
@@ -144,7 +145,7 @@ def plan_cartesian_move(model: RobotModel, q_start, poses, times, period: float,
             k_qdd = np.array([joint_accelerations_from_twist(model, qk, v, r[2])
                               for qk, v, r in zip(k_q, k_qd, rates)])
             spline = PiecewiseQuintic(k_times, k_q, k_qd, k_qdd)
-            q, qd, qdd = (np.array(x) for x in zip(*(spline.evaluate(t) for t in grid)))
+            q, qd, qdd = spline.evaluate_many(grid)
             tool = np.array([path.evaluate(t)[0] for t in grid])
             info['knots'] = len(knots) - 2
             info['tolerance'] = tolerance
@@ -159,7 +160,7 @@ def plan_cartesian_move(model: RobotModel, q_start, poses, times, period: float,
 
 def line_deviation(model: RobotModel, traj: Trajectory) -> float:
     """Largest distance (m) between the FK of the joint samples and the desired tool point."""
-    reached = np.array([tool_pose(model, q)[:3, 3] for q in traj.positions])
+    reached = tool_poses(model, traj.positions)[:, :3, 3]
     return float(np.max(np.linalg.norm(reached - traj.tool_poses[:, :3, 3], axis=1)))
 
 
@@ -172,46 +173,53 @@ def check_trajectory(model: RobotModel, traj: Trajectory, check_singularities: b
     """
     names = model.joint_names
     lo, hi = model.lower_limits, model.upper_limits
-    for k, q in enumerate(traj.positions):
-        bad = np.flatnonzero((q < lo - 1e-9) | (q > hi + 1e-9))
-        if bad.size:
-            j = int(bad[0])
-            raise GoalRejected(
-                f'outside the joint limits: {names[j]} reaches {q[j]:.4f} rad at '
-                f't = {traj.times[k]:.4f} s (DH limits {lo[j]:.4f}..{hi[j]:.4f} rad)')
+    Q, QD, times = traj.positions, traj.velocities, traj.times
+    outside = (Q < lo - 1e-9) | (Q > hi + 1e-9)
+    k = _first_row(outside)
+    if k is not None:
+        q, j = Q[k], int(np.flatnonzero(outside[k])[0])
+        raise GoalRejected(
+            f'outside the joint limits: {names[j]} reaches {q[j]:.4f} rad at '
+            f't = {times[k]:.4f} s (DH limits {lo[j]:.4f}..{hi[j]:.4f} rad)')
     vmax = model.velocity_limits
-    peak_v = np.max(np.abs(traj.velocities), axis=0)
+    peak_v = np.max(np.abs(QD), axis=0)
     over = np.flatnonzero(peak_v > vmax)
     if over.size:
         j = int(over[0])
-        k = int(np.argmax(np.abs(traj.velocities[:, j])))
+        k = int(np.argmax(np.abs(QD[:, j])))
         raise GoalRejected(f'too fast: {names[j]} at {peak_v[j]:.4f} rad/s at t = '
-                           f'{traj.times[k]:.4f} s (limit {vmax[j]:.4f} rad/s)')
+                           f'{times[k]:.4f} s (limit {vmax[j]:.4f} rad/s)')
     limits = model.description.singularity
     worst_arm = worst_wrist = np.inf
     if check_singularities and model.is_decoupled:
-        for k, q in enumerate(traj.positions):
-            m = singularity_measures(model, q)
-            worst_arm, worst_wrist = min(worst_arm, abs(m.arm)), min(worst_wrist, abs(m.wrist))
-            if abs(m.wrist) < limits.wrist_det_min or abs(m.arm) < limits.arm_det_min:
-                kind = 'wrist' if abs(m.wrist) < limits.wrist_det_min else 'shoulder/elbow'
-                raise GoalRejected(
-                    f'too close to a {kind} singularity at t = {traj.times[k]:.4f} s '
-                    f'(|det J11| = {abs(m.arm):.3g} m^3, |det J22| = {abs(m.wrist):.3g}; '
-                    f'margins {limits.arm_det_min:g}, {limits.wrist_det_min:g})')
+        arm, wrist = (np.abs(m) for m in singularity_measures_many(model, Q))
+        k = _first_row((wrist < limits.wrist_det_min) | (arm < limits.arm_det_min))
+        if k is not None:
+            kind = 'wrist' if wrist[k] < limits.wrist_det_min else 'shoulder/elbow'
+            raise GoalRejected(
+                f'too close to a {kind} singularity at t = {times[k]:.4f} s '
+                f'(|det J11| = {arm[k]:.3g} m^3, |det J22| = {wrist[k]:.3g}; '
+                f'margins {limits.arm_det_min:g}, {limits.wrist_det_min:g})')
+        worst_arm, worst_wrist = float(np.min(arm)), float(np.min(wrist))
     tau_max = model.effort_limits * effort_margin
-    peak_tau = np.zeros(model.dof)
-    for k in range(len(traj)):
-        tau = inverse_dynamics(model, traj.positions[k], traj.velocities[k],
-                               traj.accelerations[k]) + friction_torque(model, traj.velocities[k])
-        peak_tau = np.maximum(peak_tau, np.abs(tau))
-        over = np.flatnonzero(np.abs(tau) > tau_max)
-        if over.size:
-            j = int(over[0])
-            raise GoalRejected(f'torque limit: {names[j]} needs {tau[j]:.1f} N*m at '
-                               f't = {traj.times[k]:.4f} s (limit {tau_max[j]:.1f} N*m)')
+    # inverse dynamics plus friction of every sample (5.16), (5.19)
+    tau = (inverse_dynamics_many(model, Q, QD, traj.accelerations)
+           + friction_torque_unchecked(model, QD))
+    k = _first_row(np.abs(tau) > tau_max)
+    if k is not None:
+        j = int(np.flatnonzero(np.abs(tau[k]) > tau_max)[0])
+        raise GoalRejected(f'torque limit: {names[j]} needs {tau[k, j]:.1f} N*m at '
+                           f't = {times[k]:.4f} s (limit {tau_max[j]:.1f} N*m)')
+    peak_tau = np.maximum(np.zeros(model.dof), np.max(np.abs(tau), axis=0))
     return {'peak_velocity': peak_v, 'peak_torque': peak_tau,
             'min_arm_measure': worst_arm, 'min_wrist_measure': worst_wrist}
+
+
+def _first_row(flags: np.ndarray):
+    """Index of the first sample (row) with a flag set, or None."""
+    rows = flags.any(axis=1) if flags.ndim == 2 else flags
+    k = int(np.argmax(rows))
+    return k if rows[k] else None
 
 
 def plan_named_move(model: RobotModel, move, q_start, period: float) -> Trajectory:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _sampling
+
 __all__ = ['quintic_coefficients', 'Quintic', 'PiecewiseQuintic', 'via_point_rates']
 
 
@@ -57,6 +59,12 @@ class Quintic:
         qd = a[1] + tau * (2 * a[2] + tau * (3 * a[3] + tau * (4 * a[4] + tau * 5 * a[5])))
         qdd = 2 * a[2] + tau * (6 * a[3] + tau * (12 * a[4] + tau * 20 * a[5]))
         return q, qd, qdd
+
+    def evaluate_many(self, times):
+        """(q, qd, qdd), each (len(times), n): :meth:`evaluate` of every time, the same numbers
+        (compiled, :mod:`._sampling`)."""
+        return _sampling.quintic_many(self.coefficients, self.t0, self.tf,
+                                      np.ascontiguousarray(times, dtype=float))
 
 
 def via_point_rates(times, points):
@@ -113,3 +121,17 @@ class PiecewiseQuintic:
         i = int(np.searchsorted(self.times, t, side='right')) - 1
         i = min(max(i, 0), len(self.segments) - 1)
         return self.segments[i].evaluate(t)
+
+    def evaluate_many(self, times):
+        """(q, qd, qdd), each (len(times), n): :meth:`evaluate` of every time, the same numbers."""
+        t = np.asarray(times, dtype=float)
+        index = np.clip(np.searchsorted(self.times, t, side='right') - 1, 0,
+                        len(self.segments) - 1)
+        n = self.segments[0].coefficients.shape[1]
+        out = tuple(np.empty((len(t), n)) for _ in range(3))
+        for i, segment in enumerate(self.segments):
+            rows = np.flatnonzero(index == i)
+            if rows.size:
+                for whole, part in zip(out, segment.evaluate_many(t[rows])):
+                    whole[rows] = part
+        return out
