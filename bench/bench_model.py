@@ -29,6 +29,17 @@ def per_call(fn, args_list, calls):
     return (time.perf_counter() - start) / calls
 
 
+def connect_pybullet(model):
+    """(client, body): the URDF generated from the model's description, gravity as the model."""
+    with tempfile.TemporaryDirectory() as tmp:
+        urdf = write_urdf(model.description, Path(tmp) / 'umis.urdf')
+        client = pybullet.connect(pybullet.DIRECT)
+        body = pybullet.loadURDF(str(urdf), useFixedBase=True,
+                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+    pybullet.setGravity(*model.gravity, physicsClientId=client)
+    return client, body
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=7)
@@ -41,12 +52,7 @@ def main():
               for _ in range(256)]
     poses = [(tool_pose(model, rng.uniform(model.lower_limits, model.upper_limits)),)
              for _ in range(64)]
-    with tempfile.TemporaryDirectory() as tmp:
-        urdf = write_urdf(model.description, Path(tmp) / 'umis.urdf')
-        client = pybullet.connect(pybullet.DIRECT)
-        body = pybullet.loadURDF(str(urdf), useFixedBase=True,
-                                 flags=pybullet.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
-    pybullet.setGravity(*model.gravity, physicsClientId=client)
+    client, body = connect_pybullet(model)
     lists = [(q.tolist(), qd.tolist(), qdd.tolist()) for q, qd, qdd in states]
     base_acc = -model.gravity
 

@@ -17,22 +17,14 @@ _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 @njit(**_OPTS)
 def link_frames(alpha, a, d, q, tool):
     """Base-frame transforms of frames 0..n and of the tool: shape (n + 2, 4, 4). (3.19-3.20)"""
-    out = np.empty((q.shape[0] + 2, 4, 4))
-    link_frames_into(np.cos(alpha), np.sin(alpha), a, d, q, tool, out)
-    return out
-
-
-@njit(**_OPTS)
-def link_frames_into(cos_alpha, sin_alpha, a, d, q, tool, out):
-    """:func:`link_frames` into ``out`` (n + 2, 4, 4), from cos and sin of the alpha_i."""
     n = q.shape[0]
-    out[0] = 0.0
+    out = np.zeros((n + 2, 4, 4))
     for k in range(4):
         out[0, k, k] = 1.0
     for i in range(n):
         th = q[i]
         c, s = np.cos(th), np.sin(th)
-        ca, sa = cos_alpha[i], sin_alpha[i]
+        ca, sa = np.cos(alpha[i]), np.sin(alpha[i])
         # A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha), eq. (3.5), (3.10)
         A00, A01, A02, A03 = c, -ca * s, sa * s, a[i] * c
         A10, A11, A12, A13 = s, ca * c, -sa * c, a[i] * s
@@ -45,7 +37,7 @@ def link_frames_into(cos_alpha, sin_alpha, a, d, q, tool, out):
             T[r, 1] = p0 * A01 + p1 * A11 + p2 * A21
             T[r, 2] = p0 * A02 + p1 * A12 + p2 * A22
             T[r, 3] = p0 * A03 + p1 * A13 + p2 * A23 + P[r, 3]
-        T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+        T[3, 3] = 1.0
     F = out[n]
     T = out[n + 1]
     for r in range(3):
@@ -54,7 +46,8 @@ def link_frames_into(cos_alpha, sin_alpha, a, d, q, tool, out):
             for k in range(4):
                 acc += F[r, k] * tool[k, cidx]
             T[r, cidx] = acc
-    T[3, 0], T[3, 1], T[3, 2], T[3, 3] = 0.0, 0.0, 0.0, 1.0
+    T[3, 3] = 1.0
+    return out
 
 
 @njit(**_OPTS)
@@ -65,25 +58,17 @@ def rnea(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc):
     weight; zeros leave gravity out. No end-effector wrench (5.14-5.15).
     """
     n = q.shape[0]
-    tau = np.empty(n)
-    rnea_into(np.cos(alpha), np.sin(alpha), a, d, mass, com, inertia, q, qd, qdd, base_acc,
-              np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), tau)
-    return tau
-
-
-@njit(**_OPTS)
-def rnea_into(cos_alpha, sin_alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc, R, pstar,
-              Fm, Nm, tau):
-    """:func:`rnea` into ``tau`` (n,), from cos and sin of the alpha_i, with scratch arrays
-    R (n, 3, 3), pstar, Fm, Nm (n, 3)."""
-    n = q.shape[0]
+    R = np.empty((n, 3, 3))
+    pstar = np.empty((n, 3))
+    Fm = np.empty((n, 3))
+    Nm = np.empty((n, 3))
     wx = wy = wz = 0.0          # angular velocity of link i-1, frame i-1 (4.5)
     ax = ay = az = 0.0          # angular acceleration
     vx, vy, vz = base_acc[0], base_acc[1], base_acc[2]   # linear acceleration of origin
     for i in range(n):
         th = q[i]
         c, s = np.cos(th), np.sin(th)
-        ca, sa = cos_alpha[i], sin_alpha[i]
+        ca, sa = np.cos(alpha[i]), np.sin(alpha[i])
         R[i, 0, 0], R[i, 0, 1], R[i, 0, 2] = c, -ca * s, sa * s
         R[i, 1, 0], R[i, 1, 1], R[i, 1, 2] = s, ca * c, -sa * c
         R[i, 2, 0], R[i, 2, 1], R[i, 2, 2] = 0.0, sa, ca
@@ -124,6 +109,7 @@ def rnea_into(cos_alpha, sin_alpha, a, d, mass, com, inertia, q, qd, qdd, base_a
         Nm[i, 1] = I[1, 0] * ax + I[1, 1] * ay + I[1, 2] * az + wz * Iwx - wx * Iwz
         Nm[i, 2] = I[2, 0] * ax + I[2, 1] * ay + I[2, 2] * az + wx * Iwy - wy * Iwx
 
+    tau = np.empty(n)
     fx = fy = fz = 0.0      # force of link i+1 on link i, frame i+1 (5.14)
     nx = ny = nz = 0.0      # moment (5.15)
     for i in range(n - 1, -1, -1):
@@ -155,6 +141,7 @@ def rnea_into(cos_alpha, sin_alpha, a, d, mass, com, inertia, q, qd, qdd, base_a
         fx, fy, fz = gx + Fx, gy + Fy, gz + Fz     # (5.11)
         # (5.13): tau_i = n_i . (R_i^T z0), R_i^T z0 = third row of R_i
         tau[i] = nx * R[i, 2, 0] + ny * R[i, 2, 1] + nz * R[i, 2, 2]
+    return tau
 
 
 @njit(**_OPTS)
@@ -237,24 +224,16 @@ def point_bias_acceleration(frames, point, qd):
 @njit(**_OPTS)
 def tool_poses(alpha, a, d, Q, tool):
     """The tool pose (4x4) of every row of Q (N, n), as link_frames(...)[n + 1] gives it."""
-    n = Q.shape[1]
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    frames = np.empty((n + 2, 4, 4))
     out = np.empty((Q.shape[0], 4, 4))
     for k in range(Q.shape[0]):
-        link_frames_into(ca, sa, a, d, Q[k], tool, frames)
-        out[k] = frames[n + 1]
+        out[k] = link_frames(alpha, a, d, Q[k], tool)[Q.shape[1] + 1]
     return out
 
 
 @njit(**_OPTS)
 def rnea_rows(alpha, a, d, mass, com, inertia, Q, QD, QDD, base_acc):
     """rnea of every row of Q, QD, QDD (N, n): torques (N, n)."""
-    n = Q.shape[1]
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    R, pstar, Fm, Nm = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     out = np.empty(Q.shape)
     for k in range(Q.shape[0]):
-        rnea_into(ca, sa, a, d, mass, com, inertia, Q[k], QD[k], QDD[k], base_acc, R, pstar, Fm,
-                  Nm, out[k])
+        out[k] = rnea(alpha, a, d, mass, com, inertia, Q[k], QD[k], QDD[k], base_acc)
     return out
