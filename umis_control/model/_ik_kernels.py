@@ -13,7 +13,7 @@ from numba import njit
 
 from ._blas_order import (dot3, fma, hypot, matmul_into, matvec3, norm3, norm_difference,
                           np_remainder, py_remainder)
-from ._kernels import link_frames
+from ._kernels import link_frames, link_frames_into
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 
@@ -128,8 +128,10 @@ def measures_from_frames(F):
 def measures_of_rows(alpha, a, d, Q, tool):
     """det J11 and det J22 (two arrays (N,)) of every row of Q (N, 6)."""
     arm, wrist = np.empty(Q.shape[0]), np.empty(Q.shape[0])
+    frames = np.zeros((Q.shape[1] + 2, 4, 4))
     for k in range(Q.shape[0]):
-        arm[k], wrist[k] = measures_from_frames(link_frames(alpha, a, d, Q[k], tool))
+        link_frames_into(alpha, a, d, Q[k], tool, frames)
+        arm[k], wrist[k] = measures_from_frames(frames)
     return arm, wrist
 
 

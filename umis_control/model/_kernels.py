@@ -17,8 +17,16 @@ _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 @njit(**_OPTS)
 def link_frames(alpha, a, d, q, tool):
     """Base-frame transforms of frames 0..n and of the tool: shape (n + 2, 4, 4). (3.19-3.20)"""
+    out = np.zeros((q.shape[0] + 2, 4, 4))
+    link_frames_into(alpha, a, d, q, tool, out)
+    return out
+
+
+@njit(inline='always', **_OPTS)
+def link_frames_into(alpha, a, d, q, tool, out):
+    """:func:`link_frames` into ``out`` (n + 2, 4, 4): zeros, or what it held from a previous call
+    (the bottom rows are never written)."""
     n = q.shape[0]
-    out = np.zeros((n + 2, 4, 4))
     for k in range(4):
         out[0, k, k] = 1.0
     for i in range(n):
@@ -47,7 +55,6 @@ def link_frames(alpha, a, d, q, tool):
                 acc += F[r, k] * tool[k, cidx]
             T[r, cidx] = acc
     T[3, 3] = 1.0
-    return out
 
 
 @njit(**_OPTS)
@@ -58,10 +65,16 @@ def rnea(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc):
     weight; zeros leave gravity out. No end-effector wrench (5.14-5.15).
     """
     n = q.shape[0]
-    R = np.empty((n, 3, 3))
-    pstar = np.empty((n, 3))
-    Fm = np.empty((n, 3))
-    Nm = np.empty((n, 3))
+    tau = np.empty(n)
+    rnea_into(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc, np.empty((n, 3, 3)),
+              np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), tau)
+    return tau
+
+
+@njit(inline='always', **_OPTS)
+def rnea_into(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc, R, pstar, Fm, Nm, tau):
+    """:func:`rnea` into ``tau`` (n,), with scratch arrays R (n, 3, 3), pstar, Fm, Nm (n, 3)."""
+    n = q.shape[0]
     wx = wy = wz = 0.0          # angular velocity of link i-1, frame i-1 (4.5)
     ax = ay = az = 0.0          # angular acceleration
     vx, vy, vz = base_acc[0], base_acc[1], base_acc[2]   # linear acceleration of origin
@@ -109,7 +122,6 @@ def rnea(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc):
         Nm[i, 1] = I[1, 0] * ax + I[1, 1] * ay + I[1, 2] * az + wz * Iwx - wx * Iwz
         Nm[i, 2] = I[2, 0] * ax + I[2, 1] * ay + I[2, 2] * az + wx * Iwy - wy * Iwx
 
-    tau = np.empty(n)
     fx = fy = fz = 0.0      # force of link i+1 on link i, frame i+1 (5.14)
     nx = ny = nz = 0.0      # moment (5.15)
     for i in range(n - 1, -1, -1):
@@ -141,7 +153,6 @@ def rnea(alpha, a, d, mass, com, inertia, q, qd, qdd, base_acc):
         fx, fy, fz = gx + Fx, gy + Fy, gz + Fz     # (5.11)
         # (5.13): tau_i = n_i . (R_i^T z0), R_i^T z0 = third row of R_i
         tau[i] = nx * R[i, 2, 0] + ny * R[i, 2, 1] + nz * R[i, 2, 2]
-    return tau
 
 
 @njit(**_OPTS)
@@ -224,16 +235,22 @@ def point_bias_acceleration(frames, point, qd):
 @njit(**_OPTS)
 def tool_poses(alpha, a, d, Q, tool):
     """The tool pose (4x4) of every row of Q (N, n), as link_frames(...)[n + 1] gives it."""
+    n = Q.shape[1]
+    frames = np.zeros((n + 2, 4, 4))
     out = np.empty((Q.shape[0], 4, 4))
     for k in range(Q.shape[0]):
-        out[k] = link_frames(alpha, a, d, Q[k], tool)[Q.shape[1] + 1]
+        link_frames_into(alpha, a, d, Q[k], tool, frames)
+        out[k] = frames[n + 1]
     return out
 
 
 @njit(**_OPTS)
 def rnea_rows(alpha, a, d, mass, com, inertia, Q, QD, QDD, base_acc):
     """rnea of every row of Q, QD, QDD (N, n): torques (N, n)."""
+    n = Q.shape[1]
+    R, pstar, Fm, Nm = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
     out = np.empty(Q.shape)
     for k in range(Q.shape[0]):
-        out[k] = rnea(alpha, a, d, mass, com, inertia, Q[k], QD[k], QDD[k], base_acc)
+        rnea_into(alpha, a, d, mass, com, inertia, Q[k], QD[k], QDD[k], base_acc, R, pstar, Fm, Nm,
+                  out[k])
     return out

@@ -46,12 +46,14 @@ def _quintic(a, t0, tf, t, q, qd, qdd):
 
 
 @njit(**_OPTS)
-def quintic_many(a, t0, tf, times):
-    """Quintic.evaluate at every time: (q, qd, qdd), each (len(times), n)."""
-    N, n = times.shape[0], a.shape[1]
+def piecewise_many(knots, coefficients, spans, times):
+    """PiecewiseQuintic.evaluate at every time: segment i's coefficients (6, n) and span
+    (t0, tf) in ``coefficients[i]``, ``spans[i]``; (q, qd, qdd), each (len(times), n)."""
+    N, n = times.shape[0], coefficients.shape[2]
     q, qd, qdd = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     for k in range(N):
-        _quintic(a, t0, tf, times[k], q[k], qd[k], qdd[k])
+        i = _segment(knots, times[k], coefficients.shape[0])
+        _quintic(coefficients[i], spans[i, 0], spans[i, 1], times[k], q[k], qd[k], qdd[k])
     return q, qd, qdd
 
 

@@ -60,12 +60,6 @@ class Quintic:
         qdd = 2 * a[2] + tau * (6 * a[3] + tau * (12 * a[4] + tau * 20 * a[5]))
         return q, qd, qdd
 
-    def evaluate_many(self, times):
-        """(q, qd, qdd), each (len(times), n): :meth:`evaluate` of every time, the same numbers
-        (compiled, :mod:`._sampling`)."""
-        return _sampling.quintic_many(self.coefficients, self.t0, self.tf,
-                                      np.ascontiguousarray(times, dtype=float))
-
 
 def via_point_rates(times, points):
     """Velocity and acceleration at every point of a multi-point move (rest at both ends).
@@ -124,14 +118,7 @@ class PiecewiseQuintic:
 
     def evaluate_many(self, times):
         """(q, qd, qdd), each (len(times), n): :meth:`evaluate` of every time, the same numbers."""
-        t = np.asarray(times, dtype=float)
-        index = np.clip(np.searchsorted(self.times, t, side='right') - 1, 0,
-                        len(self.segments) - 1)
-        n = self.segments[0].coefficients.shape[1]
-        out = tuple(np.empty((len(t), n)) for _ in range(3))
-        for i, segment in enumerate(self.segments):
-            rows = np.flatnonzero(index == i)
-            if rows.size:
-                for whole, part in zip(out, segment.evaluate_many(t[rows])):
-                    whole[rows] = part
-        return out
+        return _sampling.piecewise_many(
+            self.times, np.array([seg.coefficients for seg in self.segments]),
+            np.array([(seg.t0, seg.tf) for seg in self.segments]),
+            np.ascontiguousarray(times, dtype=float))
