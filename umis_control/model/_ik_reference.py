@@ -148,9 +148,10 @@ def _wrap_into_limits(model: RobotModel, q_dh: np.ndarray, reference: np.ndarray
 def inverse_kinematics_reference(model: RobotModel, T_tool, reference=None) -> list:
     """Every real solution reaching the tool pose ``T_tool`` (4x4, base frame), up to 8.
 
-    The reference of :func:`~.inverse_kinematics.inverse_kinematics`. Each is checked by forward kinematics, marked inside/outside the joint limits and
-    singular or not. Sorted: inside the limits first, then nearest to ``reference`` (default:
-    the middle of the limits). Raises UnreachablePoseError if no real solution exists.
+    The reference of :func:`~.inverse_kinematics.inverse_kinematics`. Each is checked by
+    forward kinematics, marked inside/outside the joint limits and singular or not. Sorted:
+    inside the limits first, then nearest to ``reference`` (default: the middle of the
+    limits). Raises UnreachablePoseError if no real solution exists.
     Solutions at a singularity are reported (``wrist_singular``, ``arm_singular``), with the
     free angle set from ``reference``.
     """

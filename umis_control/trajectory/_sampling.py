@@ -134,6 +134,36 @@ def _track(alpha, a, d, tool, T, q, tol, max_iterations):
 
 
 @njit(**_OPTS)
+def _path_pose(knots, position, rotation_start, rotation_vector, scaling, scaling_span, t, T,
+               p, v, acc):
+    """CartesianPath.evaluate's pose at t into T (4x4), the position's rates into v, acc:
+    returns (segment, sd, sdd) of the time scaling."""
+    i = _segment(knots, t, position.shape[0])
+    _quintic(position[i], knots[i], knots[i + 1], t, p, v, acc)
+    s3, sd3, sdd3 = np.empty(1), np.empty(1), np.empty(1)
+    _quintic(scaling[i], scaling_span[i, 0], scaling_span[i, 1], t, s3, sd3, sdd3)
+    s = s3[0]
+    r = rotation_vector[i]
+    Rv = np.empty((3, 3))
+    _rotation_from_vector(r[0] * s, r[1] * s, r[2] * s, Rv)
+    T[:, :] = 0.0
+    matmul_into(rotation_start[i], Rv, T[:3, :3])
+    T[0, 3], T[1, 3], T[2, 3], T[3, 3] = p[0], p[1], p[2], 1.0
+    return i, sd3[0], sdd3[0]
+
+
+@njit(**_OPTS)
+def path_poses(knots, position, rotation_start, rotation_vector, scaling, scaling_span, times):
+    """CartesianPath.evaluate's pose at every time: (len(times), 4, 4)."""
+    poses = np.empty((times.shape[0], 4, 4))
+    p, v, acc = np.empty(3), np.empty(3), np.empty(3)
+    for k in range(times.shape[0]):
+        _path_pose(knots, position, rotation_start, rotation_vector, scaling, scaling_span,
+                   times[k], poses[k], p, v, acc)
+    return poses
+
+
+@njit(**_OPTS)
 def sample_path(alpha, a, d, tool, arm_det_min, wrist_det_min, knots, position, rotation_start,
                 rotation_vector, rotation_axis, scaling, scaling_span, times, q_start, period):
     """Sample the path at ``times``: (status, sample, q, qd, qdd, poses, fallback).
@@ -143,7 +173,6 @@ def sample_path(alpha, a, d, tool, arm_det_min, wrist_det_min, knots, position, 
     ``rotation_axis[i]`` R0 r (the twist's axis, computed as numpy does); ``scaling[i]``
     (6, 1) the time scaling's coefficients on ``scaling_span[i]`` (t0, tf).
     """
-    n_seg = position.shape[0]
     N, n = times.shape[0], q_start.shape[0]
     q = np.empty((N, n))
     qd = np.empty((N, n))
@@ -151,24 +180,12 @@ def sample_path(alpha, a, d, tool, arm_det_min, wrist_det_min, knots, position, 
     poses = np.empty((N, 4, 4))
     fallback = np.zeros(N, dtype=np.bool_)
     p, v, acc = np.empty(3), np.empty(3), np.empty(3)
-    s3 = np.empty(1)
-    sd3, sdd3 = np.empty(1), np.empty(1)
-    Rv, Rw = np.empty((3, 3)), np.empty((3, 3))
     twist, twist_dot, rhs = np.empty(6), np.empty(6), np.empty(6)
     guess = q_start.copy()
     for k in range(N):
-        t = times[k]
-        i = _segment(knots, t, n_seg)
-        _quintic(position[i], knots[i], knots[i + 1], t, p, v, acc)
-        _quintic(scaling[i], scaling_span[i, 0], scaling_span[i, 1], t, s3, sd3, sdd3)
-        s, sd, sdd = s3[0], sd3[0], sdd3[0]
-        r = rotation_vector[i]
-        _rotation_from_vector(r[0] * s, r[1] * s, r[2] * s, Rv)
-        matmul_into(rotation_start[i], Rv, Rw)
         T = poses[k]
-        T[:, :] = 0.0
-        T[:3, :3] = Rw
-        T[0, 3], T[1, 3], T[2, 3], T[3, 3] = p[0], p[1], p[2], 1.0
+        i, sd, sdd = _path_pose(knots, position, rotation_start, rotation_vector, scaling,
+                                scaling_span, times[k], T, p, v, acc)
         for j in range(3):
             twist[j], twist[3 + j] = v[j], rotation_axis[i, j] * sd
             twist_dot[j], twist_dot[3 + j] = acc[j], rotation_axis[i, j] * sdd

@@ -95,6 +95,20 @@ class CartesianPath:
         T[:3, 3] = p
         return T, np.concatenate([v, axis_world * sd]), np.concatenate([a, axis_world * sdd])
 
+    def poses_at(self, times) -> np.ndarray:
+        """The pose of :meth:`evaluate` at every time, (N, 4, 4): compiled, the same numbers."""
+        return _sampling.path_poses(*self.kernel_arrays(), np.ascontiguousarray(times, dtype=float))
+
+    def kernel_arrays(self) -> tuple:
+        """The path as the compiled kernels take it (:mod:`._sampling`): knot times (m,),
+        position coefficients (m-1, 6, 3), per segment R0 (3, 3), r (3,), time-scaling
+        coefficients (6, 1) and span (t0, tf)."""
+        rotations = self._rotations
+        return (self.times, np.array([seg.coefficients for seg in self.position.segments]),
+                np.array([R0 for R0, _, _ in rotations]), np.array([r for _, r, _ in rotations]),
+                np.array([sc.coefficients for _, _, sc in rotations]),
+                np.array([(sc.t0, sc.tf) for _, _, sc in rotations]))
+
     def pose_at_fraction(self, u: float) -> np.ndarray:
         """Pose of a two-pose path at the fraction u of the straight line (0..1)."""
         T0, T1 = self.poses[0], self.poses[-1]
@@ -169,17 +183,13 @@ def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float
     if not model.is_decoupled or model.dof != 6:
         return joint_samples_reference(model, path, q_start, period)
     times = _sample_times(path, period)
-    rotations = path._rotations
     limits = model.description.singularity
+    knots, position, R0, r, scaling, span = path.kernel_arrays()
+    axis = np.array([R0 @ r for R0, r, _ in path._rotations])      # as evaluate() computes it
     status, k, q, qd, qdd, poses, fallback = _sampling.sample_path(
         model.alpha, model.a, model.d, model.tool_transform, limits.arm_det_min,
-        limits.wrist_det_min, path.times,
-        np.array([seg.coefficients for seg in path.position.segments]),
-        np.array([R0 for R0, _, _ in rotations]), np.array([r for _, r, _ in rotations]),
-        np.array([R0 @ r for R0, r, _ in rotations]),           # as evaluate() computes it
-        np.array([sc.coefficients for _, _, sc in rotations]),
-        np.array([(sc.t0, sc.tf) for _, _, sc in rotations]),
-        times, np.array(q_start, dtype=float), float(period))
+        limits.wrist_det_min, knots, position, R0, r, axis, scaling, span, times,
+        np.array(q_start, dtype=float), float(period))
     if status == _sampling.SINGULAR_JACOBIAN:
         raise KinematicsError('inverse kinematics: singular Jacobian on the path')
     if status == _sampling.NO_CONVERGENCE:

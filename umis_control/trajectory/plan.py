@@ -146,7 +146,7 @@ def plan_cartesian_move(model: RobotModel, q_start, poses, times, period: float,
                               for qk, v, r in zip(k_q, k_qd, rates)])
             spline = PiecewiseQuintic(k_times, k_q, k_qd, k_qdd)
             q, qd, qdd = spline.evaluate_many(grid)
-            tool = np.array([path.evaluate(t)[0] for t in grid])
+            tool = path.poses_at(grid)
             info['knots'] = len(knots) - 2
             info['tolerance'] = tolerance
         else:
