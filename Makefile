@@ -22,6 +22,7 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_model.py
+	$(BIN)/python bench/bench_planning.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

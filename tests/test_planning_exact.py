@@ -75,6 +75,9 @@ def test_cartesian_sampling_equals_the_python_loop_on_random_paths(model):
             poses[-1] = poses[-1].copy()
             poses[-1][:3, :3] = T0[:3, :3] @ rotation_from_vector([0.0, 0.0, math.pi - 1e-7])
         path = CartesianPath(poses, np.arange(len(poses)) * 0.5)
+        grid = np.linspace(-0.01, path.duration + 0.01, 101)
+        assert path.poses_at(grid).tobytes() == np.array([path.evaluate(t)[0]
+                                                          for t in grid]).tobytes()
         want = _outcome(joint_samples_reference, model, path, JOINTS_3_91, PERIOD)
         got = _outcome(joint_samples, model, path, JOINTS_3_91, PERIOD)
         if isinstance(want, tuple):
