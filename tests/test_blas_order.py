@@ -31,3 +31,15 @@ def test_hypot_and_remainders_as_python_and_numpy():
     for x in (0.0, -0.0, math.pi, -math.pi, 3 * math.pi, 2 * math.pi):
         assert b.py_remainder(x, 2 * math.pi) == math.remainder(x, 2 * math.pi)
         assert b.np_remainder(x, 2 * math.pi) == np.remainder(x, 2 * math.pi)
+
+
+def test_compiled_solve_is_numpys_solve():
+    from umis_control.model import _lapack
+    rng = np.random.default_rng(9)
+    out = np.empty(6)
+    for _ in range(3000):
+        A = rng.standard_normal((6, 6)) * rng.choice([1e-4, 1.0, 1e4], (6, 6))
+        b_ = rng.standard_normal(6)
+        assert _lapack.solve_into(A, b_, out)
+        assert out.tobytes() == np.linalg.solve(A, b_).tobytes()
+    assert not _lapack.solve_into(np.ones((6, 6)), b_, out)        # singular: numpy raises

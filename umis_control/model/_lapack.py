@@ -31,20 +31,45 @@ def _loaded_libraries():
         for line in maps:
             path = line.split()[-1]
             name = os.path.basename(path).lower()
-            if path.startswith('/') and ('blas' in name or 'lapack' in name) and path not in paths:
+            if (path.startswith('/') and any(k in name for k in ('blas', 'lapack', 'mkl'))
+                    and path not in paths):
                 paths.append(path)
     return paths
 
 
+def _solves_as_numpy(fn, bits: int) -> bool:
+    """Does ``fn`` (a dgesv) give np.linalg.solve's numbers, bit for bit, on a few systems?"""
+    rng = np.random.default_rng(1)
+    int_t = ctypes.c_int64 if bits == 64 else ctypes.c_int32
+    fn.restype = None
+    for _ in range(8):
+        A, b = rng.standard_normal((6, 6)), rng.standard_normal(6)
+        a, x = np.asfortranarray(A).copy(order='F'), b.copy()
+        ipiv = np.zeros(6, dtype=np.int64 if bits == 64 else np.int32)
+        n, nrhs, info = int_t(6), int_t(1), int_t(0)
+        fn(ctypes.byref(n), ctypes.byref(nrhs), a.ctypes.data_as(ctypes.c_void_p),
+           ctypes.byref(n), ipiv.ctypes.data_as(ctypes.c_void_p),
+           x.ctypes.data_as(ctypes.c_void_p), ctypes.byref(n), ctypes.byref(info))
+        if info.value != 0 or x.tobytes() != np.linalg.solve(A, b).tobytes():
+            return False
+    return True
+
+
 def _find_dgesv():
+    """(address, integer width, where) of the dgesv that solves as numpy does."""
+    found = []
     for path in _loaded_libraries():
         lib = ctypes.CDLL(path)
         for symbol, bits in _CANDIDATES:
             fn = getattr(lib, symbol, None)
             if fn is not None:
-                return ctypes.cast(fn, ctypes.c_void_p).value, bits, f'{path}:{symbol}'
-    raise ImportError("numpy's LAPACK (dgesv) is not among the libraries it loaded: the "
-                      'compiled planning kernels need it to equal np.linalg.solve')
+                found.append((fn, bits, f'{path}:{symbol}'))
+    for fn, bits, where in found:
+        if _solves_as_numpy(fn, bits):
+            return ctypes.cast(fn, ctypes.c_void_p).value, bits, where
+    raise ImportError("numpy's LAPACK (a dgesv that solves as np.linalg.solve) is not among "
+                      f'the libraries it loaded (tried: {[w for _, _, w in found]}): the '
+                      'compiled planning kernels need it')
 
 
 _ADDRESS, _INT_BITS, SOURCE = _find_dgesv()
