@@ -12,6 +12,7 @@ sampling of a Cartesian path) use these helpers so their numbers equal the refer
 (another numpy build) that breaks them fails there first.
 """
 import math
+import sys
 
 import numpy as np
 from llvmlite import ir
@@ -77,10 +78,17 @@ def norm_difference(x, y):
     return math.sqrt(acc)
 
 
+# CPython's exact product in math.hypot: Dekker's split up to 3.11, an FMA from 3.12 on
+_FMA_TWO_PRODUCT = sys.version_info >= (3, 12)
+
+
 @njit(**_OPTS)
 def _two_product(x, y):
-    """Dekker's exact product x y = hi + lo (mul12), as CPython's math module splits it."""
-    t = x * 134217729.0                      # Veltkamp's constant 2^27 + 1
+    """x y = hi + lo exactly, as CPython's mathmodule.c (dl_mul) computes it."""
+    if _FMA_TWO_PRODUCT:
+        z = x * y
+        return z, fma(x, y, -z)
+    t = x * 134217729.0                      # Veltkamp's constant 2^27 + 1 (mul12)
     xh = t - (t - x)
     t = y * 134217729.0
     yh = t - (t - y)
@@ -93,7 +101,7 @@ def _two_product(x, y):
 
 @njit(**_OPTS)
 def hypot(a, b):
-    """math.hypot(a, b) as CPython 3.11 computes it (vector_norm: scaled, compensated)."""
+    """math.hypot(a, b) as CPython computes it (vector_norm: scaled, compensated)."""
     a, b = abs(a), abs(b)
     largest = max(a, b)
     if largest == 0.0 or not math.isfinite(largest):

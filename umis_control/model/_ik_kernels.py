@@ -5,6 +5,10 @@ floating-point operations in the same order: numpy's matrix products through
 :mod:`._blas_order`, Python's ``math.hypot`` and ``math.remainder`` as CPython computes
 them, forward kinematics and the singularity measures by the model's kernels. The results
 equal the reference's bit for bit (``tests/test_ik_kernel.py``).
+
+numba keys its disk cache on a kernel's own file only: after editing a kernel this module
+calls (``_kernels``, ``_blas_order``), touch this file or clear its ``__pycache__``, or the cached
+code keeps the old callee (the bit-for-bit tests would show it).
 """
 import math
 

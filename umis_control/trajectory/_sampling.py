@@ -5,8 +5,13 @@ angles by Newton steps from the previous sample's prediction (track_ik), the joi
 (4.17) and accelerations (6.8), or a fallback mark within the singularity margins. The same
 floating-point operations as the Python loop, in the same order: numpy's products through
 ``model._blas_order``, its solves through the same LAPACK routine (``model._lapack``), the
-model's own FK and Jacobian kernels. ``tests/test_planning_speed.py`` checks the numbers
+model's own FK and Jacobian kernels. ``tests/test_planning_exact.py`` checks the numbers
 bit for bit against the Python loop (``cartesian.joint_samples_reference``).
+
+numba keys its disk cache on a kernel's own file only: after editing a kernel this module
+calls (``model._kernels``, ``_ik_kernels``, ``_blas_order``, ``_lapack``), touch this file
+or clear its ``__pycache__``, or the cached code keeps the old callee (the bit-for-bit tests
+would show it).
 """
 import math
 
