@@ -324,3 +324,20 @@ def test_the_loop_arms_workspace_keeps_the_friction_of_its_joints(enp, rng):
     qd = rng.uniform(-2, 2, 6)
     assert np.array_equal(DynamicsWorkspace(enp).friction_torque(qd), friction_torque(enp, qd))
     assert friction_torque(enp, np.ones(6)) == pytest.approx([2.675] * 3 + [0.443] * 3)
+
+
+def test_the_batch_functions_planning_uses_agree_with_the_generic_ones_on_the_loop_arm():
+    from umis_control.model import load_description, RobotModel, tool_pose
+    from umis_control.model.dynamics import inverse_dynamics, inverse_dynamics_many
+    from umis_control.model.jacobian import singularity_measures, singularity_measures_many
+    from umis_control.model.kinematics import tool_poses
+    from pathlib import Path
+    enp = RobotModel.from_description(load_description(Path(__file__).parents[1] / 'config' / 'enp.yaml'))
+    rng = np.random.default_rng(4)
+    Q = rng.uniform(-0.5, 0.5, (5, 6)) + np.array([0.0, 1.2, 1.4, 0.0, 1.0, 0.0])
+    assert np.array_equal(tool_poses(enp, Q), [tool_pose(enp, q) for q in Q])
+    m = singularity_measures_many(enp, Q)
+    assert np.array_equal(m.arm, [singularity_measures(enp, q).arm for q in Q])
+    QD = rng.normal(size=Q.shape)
+    assert np.array_equal(inverse_dynamics_many(enp, Q, QD, QD),
+                          [inverse_dynamics(enp, q, qd, qd) for q, qd in zip(Q, QD)])

@@ -25,10 +25,11 @@ from umis_control.model import (Frame, KinematicsError, RobotModel, SingularityE
                                 joint_accelerations_from_twist, joint_rates_from_twist,
                                 tool_pose)
 
+from . import _sampling
 from .polynomial import PiecewiseQuintic, Quintic
 
 __all__ = ['rotation_vector', 'rotation_from_vector', 'CartesianPath', 'track_ik',
-           'joint_samples', 'bounded_deviation_knots', 'JointSamples']
+           'joint_samples', 'joint_samples_reference', 'bounded_deviation_knots', 'JointSamples']
 
 
 def rotation_vector(R) -> np.ndarray:
@@ -94,6 +95,20 @@ class CartesianPath:
         T[:3, 3] = p
         return T, np.concatenate([v, axis_world * sd]), np.concatenate([a, axis_world * sdd])
 
+    def poses_at(self, times) -> np.ndarray:
+        """The pose of :meth:`evaluate` at every time, (N, 4, 4): compiled, the same numbers."""
+        return _sampling.path_poses(*self.kernel_arrays(), np.ascontiguousarray(times, dtype=float))
+
+    def kernel_arrays(self) -> tuple:
+        """The path as the compiled kernels take it (:mod:`._sampling`): knot times (m,),
+        position coefficients (m-1, 6, 3), per segment R0 (3, 3), r (3,), time-scaling
+        coefficients (6, 1) and span (t0, tf)."""
+        rotations = self._rotations
+        return (self.times, np.array([seg.coefficients for seg in self.position.segments]),
+                np.array([R0 for R0, _, _ in rotations]), np.array([r for _, r, _ in rotations]),
+                np.array([sc.coefficients for _, _, sc in rotations]),
+                np.array([(sc.t0, sc.tf) for _, _, sc in rotations]))
+
     def pose_at_fraction(self, u: float) -> np.ndarray:
         """Pose of a two-pose path at the fraction u of the straight line (0..1)."""
         T0, T1 = self.poses[0], self.poses[-1]
@@ -152,11 +167,52 @@ class JointSamples:
         self.fallback_samples = fallback_samples     # indices computed by differentiation
 
 
-def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float) -> JointSamples:
-    """Sample ``path`` every ``period`` s from its start: IK, (4.17), (6.8), fallback."""
+def _sample_times(path: CartesianPath, period: float) -> np.ndarray:
     n_steps = int(round(path.duration / period))
     times = path.times[0] + np.arange(n_steps + 1) * period
     times[-1] = min(times[-1], path.times[-1])
+    return times
+
+
+def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float) -> JointSamples:
+    """Sample ``path`` every ``period`` s from its start: IK, (4.17), (6.8), fallback.
+
+    Compiled (:mod:`._sampling`); the numbers are :func:`joint_samples_reference`'s, bit for
+    bit. A model without the decoupled wrist (no singularity measures) takes the reference.
+    """
+    if not model.is_decoupled or model.dof != 6:
+        return joint_samples_reference(model, path, q_start, period)
+    times = _sample_times(path, period)
+    limits = model.description.singularity
+    knots, position, R0, r, scaling, span = path.kernel_arrays()
+    axis = np.array([R0 @ r for R0, r, _ in path._rotations])      # as evaluate() computes it
+    status, k, q, qd, qdd, poses, fallback = _sampling.sample_path(
+        model.alpha, model.a, model.d, model.tool_transform, limits.arm_det_min,
+        limits.wrist_det_min, knots, position, R0, r, axis, scaling, span, times,
+        np.array(q_start, dtype=float), float(period))
+    if status == _sampling.SINGULAR_JACOBIAN:
+        raise KinematicsError('inverse kinematics: singular Jacobian on the path')
+    if status == _sampling.NO_CONVERGENCE:
+        raise KinematicsError('inverse kinematics: no convergence on the path (pose out of reach)')
+    if status == _sampling.SINGULAR_SOLVE:
+        raise np.linalg.LinAlgError('Singular matrix')
+    fallback = [int(i) for i in np.flatnonzero(fallback)]
+    _differentiate_fallback(q, qd, qdd, times, fallback)
+    return JointSamples(times, q, qd, qdd, poses, fallback)
+
+
+def _differentiate_fallback(q, qd, qdd, times, fallback):
+    if fallback:       # differentiate the joint positions (§6.3, last paragraph)
+        dq = np.gradient(q, times, axis=0)
+        ddq = np.gradient(dq, times, axis=0)
+        for k in fallback:
+            qd[k], qdd[k] = dq[k], ddq[k]
+
+
+def joint_samples_reference(model: RobotModel, path: CartesianPath, q_start,
+                            period: float) -> JointSamples:
+    """:func:`joint_samples` in Python, sample by sample: the reference it is tested against."""
+    times = _sample_times(path, period)
     n = model.dof
     q = np.empty((len(times), n))
     qd = np.empty_like(q)
@@ -176,11 +232,7 @@ def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float
             qd[k] = qd[k - 1] if k else 0.0
             qdd[k] = 0.0
         guess = q[k] + qd[k] * period + 0.5 * qdd[k] * period ** 2
-    if fallback:       # differentiate the joint positions (§6.3, last paragraph)
-        dq = np.gradient(q, times, axis=0)
-        ddq = np.gradient(dq, times, axis=0)
-        for k in fallback:
-            qd[k], qdd[k] = dq[k], ddq[k]
+    _differentiate_fallback(q, qd, qdd, times, fallback)
     return JointSamples(times, q, qd, qdd, poses, fallback)
 
 

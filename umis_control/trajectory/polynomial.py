@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _sampling
+
 __all__ = ['quintic_coefficients', 'Quintic', 'PiecewiseQuintic', 'via_point_rates']
 
 
@@ -113,3 +115,10 @@ class PiecewiseQuintic:
         i = int(np.searchsorted(self.times, t, side='right')) - 1
         i = min(max(i, 0), len(self.segments) - 1)
         return self.segments[i].evaluate(t)
+
+    def evaluate_many(self, times):
+        """(q, qd, qdd), each (len(times), n): :meth:`evaluate` of every time, the same numbers."""
+        return _sampling.piecewise_many(
+            self.times, np.array([seg.coefficients for seg in self.segments]),
+            np.array([(seg.t0, seg.tf) for seg in self.segments]),
+            np.ascontiguousarray(times, dtype=float))
