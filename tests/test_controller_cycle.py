@@ -150,7 +150,7 @@ def test_a_stop_is_reported_as_an_error_with_its_reason(core):
     ((3, float('nan'), 0.0), 'joint_board_3: report q = nan'),
     ((3, float('inf'), 0.0), 'is not finite'),
     ((2, 40.0, 0.0), 'beyond the stops'),
-    ((5, Q[4], 1e6), 'beyond 10 x the velocity limit'),
+    ((5, Q[4], 1e6), 'rad/s is beyond 10000 rad/s'),
     ((9, 0.0, 0.0), 'report for axis 9'),
 ])
 def test_a_bad_report_is_refused_and_the_cycle_waits_for_a_good_one(core, bad, words):

@@ -37,6 +37,7 @@ from .supervisor import CycleResult, ReferenceSample, Supervisor, Tolerances
 __all__ = ['ControllerCycle', 'CycleOutput', 'REPORT_MARGIN']
 
 REPORT_MARGIN = 0.5        # rad past a stop: no arm gets there; a report that says so is not data
+REPORT_MAX_VELOCITY = 1.0e4   # rad/s: beyond it a velocity is not an estimate of anything
 
 
 @dataclass
@@ -89,7 +90,8 @@ class ControllerCycle:
     # --- inputs ------------------------------------------------------------------------
     def report_problem(self, axis, q: float, qd: float) -> str:
         """Why a board's report cannot be a measurement ('' if it can): the axis, finite
-        values, a position within the stops by REPORT_MARGIN, a speed within 10 x the limit."""
+        values, a position within the stops by REPORT_MARGIN, a speed below REPORT_MAX_VELOCITY.
+        A merely implausible sample (an encoder glitch) is the plausibility check's to repair."""
         if not (isinstance(axis, int) and 1 <= axis <= self.dof):
             return f'report for axis {axis!r}: expected 1..{self.dof}'
         if not (math.isfinite(q) and math.isfinite(qd)):
@@ -97,9 +99,8 @@ class ControllerCycle:
         if not self.lower[axis - 1] - REPORT_MARGIN <= q <= self.upper[axis - 1] + REPORT_MARGIN:
             return (f'joint_board_{axis}: report q = {q:.6g} rad is {REPORT_MARGIN} rad beyond the '
                     f'stops [{self.lower[axis - 1]:.4g}, {self.upper[axis - 1]:.4g}]')
-        if abs(qd) > 10.0 * self.velocity_limits[axis - 1]:
-            return (f'joint_board_{axis}: report qd = {qd:.6g} rad/s is beyond 10 x the '
-                    f'velocity limit {self.velocity_limits[axis - 1]:.4g}')
+        if abs(qd) > REPORT_MAX_VELOCITY:       # a glitch is the plausibility check's (finer)
+            return f'joint_board_{axis}: report qd = {qd:.6g} rad/s is beyond {REPORT_MAX_VELOCITY:g} rad/s'
         return ''
 
     def take_reports(self, t: int, reports) -> List[CycleOutput]:
