@@ -19,12 +19,10 @@ from std_srvs.srv import Trigger
 from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
-from umis_msgs_py.parameters import ParameterSchema
 from umis_msgs_py.params import StartupError, declare_schema
 from umis_msgs_py.runner import log, spin_nodes
 from umis_sim.board import BoardState
-from umis_sim.board_bus_node import BoardBus
-from umis_sim.board_cycle import BOARD_PARAMETERS, BOARDS_PROCESS_PARAMETERS, build_board_cycle
+from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle
 
 _LEVEL = {BoardState.DISABLED: DiagnosticStatus.OK, BoardState.ENABLED: DiagnosticStatus.OK,
           BoardState.FAULT: DiagnosticStatus.ERROR}
@@ -166,49 +164,16 @@ class JointBoardNode(Node):
         self.pub_diag.publish(arr)
 
 
-def _one_board():
-    # the node is named after its axis (joint_board_<axis>, as the launcher, the services and
-    # the controller's diagnostics expect): read the parameter first
-    probe = Node('joint_board', namespace='/umis', start_parameter_services=False)
-    axis = declare_schema(probe, ParameterSchema(BOARD_PARAMETERS['axis'])).axis
-    probe.destroy_node()
-    if axis < 1:
-        raise StartupError(f'parameter axis: must be 1..dof, got {axis} '
-                           '(start one board with --ros-args -p axis:=N)')
-    return [JointBoardNode(axis)]
-
-
-def _all_boards():
-    from rclpy.parameter import Parameter
-    probe = Node('joint_boards', namespace='/umis', start_parameter_services=False)
-    p = declare_schema(probe, BOARDS_PROCESS_PARAMETERS)
-    probe.destroy_node()
-    try:
-        names = load_description(p.config or None).joint_names
-    except DescriptionError as exc:
-        raise StartupError(str(exc)) from None
-    bus = BoardBus(names, p.periods_per_cycle) if p.bus else None
-    nodes = [bus] if bus else []
-    try:
-        boards = [JointBoardNode(a, [Parameter('axis', value=a)], bus=bus)
-                  for a in range(1, len(names) + 1)]
-    except StartupError:
-        for n in nodes:
-            n.destroy_node()
-        raise
-    if bus is not None:
-        bus.boards = boards
-    return nodes + boards
-
-
 def main(args=None):
     """One board; its axis from the `axis` parameter."""
-    return spin_nodes(_one_board, 'joint_board', args=args)
+    from umis_sim.boards_process import one_board
+    return spin_nodes(one_board, 'joint_board', args=args)
 
 
 def main_all(args=None):
     """All boards of the description in one process, one executor (each its own node)."""
-    return spin_nodes(_all_boards, 'joint_boards', args=args)
+    from umis_sim.boards_process import all_boards
+    return spin_nodes(all_boards, 'joint_boards', args=args)
 
 
 if __name__ == '__main__':
