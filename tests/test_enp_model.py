@@ -312,11 +312,11 @@ def test_singularity_determinants_are_the_seeds(enp, rng):
         assert m.wrist == pytest.approx(-S[4], abs=1e-15)
 
 
-def test_the_urdf_generator_refuses_the_loop_instead_of_writing_a_wrong_chain(enp):
-    from umis_control.model import ModelError
+def test_the_urdf_generator_writes_the_loops_tree_not_a_wrong_serial_chain(enp):
+    """The mechanism's tree, the loop left for the plant to close (tests/test_enp_plant.py)."""
     from umis_control.model.urdf import urdf_string
-    with pytest.raises(ModelError, match='standard DH'):
-        urdf_string(enp.description)
+    text = urdf_string(enp.description)
+    assert 'loop closure: coupler' in text and '"coupler_joint"' in text and '"alpha"' in text
 
 
 def test_the_loop_arms_workspace_keeps_the_friction_of_its_joints(enp, rng):

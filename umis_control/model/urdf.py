@@ -11,6 +11,9 @@ description (centre of mass and inertia in DH frame i, no conversion). ``axis_i`
 massless (explicit zero inertial, so that pybullet does not invent a 1 kg default).
 ``link_6`` is the flange; ``tool`` is a massless frame at the tool point. ``base_link`` is
 DH frame 0. Visuals are simple cylinders, for rviz; there are no collision shapes.
+
+A description with loop bodies (seed 000's parallelogram) gets the tree of its mechanism
+instead, from :mod:`umis_control.model.urdf_loop`.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import numpy as np
 from .description import RobotDescription
 from .description_records import DHConvention
 from .errors import ModelError
+from .urdf_loop import loop_tree
 
 __all__ = ['urdf_string', 'write_urdf', 'revolute_joint_names', 'dh_frame_link_names']
 
@@ -71,10 +75,12 @@ def urdf_string(description: RobotDescription, payload_mass: float = 0.0) -> str
     if not (payload_mass >= 0.0 and math.isfinite(payload_mass)):
         raise ValueError(f'payload_mass: must be a finite non-negative mass, got {payload_mass!r}')
     k = description.kinematics
-    if k.convention is not DHConvention.STANDARD or k.coupling or description.loop_bodies:
+    if description.loop_bodies:         # the mechanism's tree; the loop is closed by the plant
+        return loop_tree(description, payload_mass).urdf
+    if k.convention is not DHConvention.STANDARD or k.coupling:
         raise ModelError(f'{description.source}: the URDF generator writes a serial chain in '
-                         'standard DH; this description has a coupling, loop bodies or modified '
-                         'DH (a closed-loop plant needs its own model)')
+                         'standard DH, or the tree of an arm with loop bodies; this description '
+                         'has a coupling or modified DH without loop bodies')
     names = dh_frame_link_names(description)
     out = ['<?xml version="1.0"?>',
            f'<!-- Generated from {description.source} by umis_control.model.urdf: do not edit. -->',
