@@ -1,4 +1,5 @@
-"""The ENP arm's plant (seed 000): the URDF of its mechanism's tree.
+"""The ENP arm's plant (seed 000): pybullet with its parallelogram closed by a pin, checked
+against the model's loop dynamics (umis_control.model.coupled_dynamics).
 
 The plant is the tree of the real mechanism (turret, upper arm, crank, coupler, forearm,
 wrist), one revolute joint per motor plus the passive elbow alpha and the coupler's pivot,
@@ -11,11 +12,14 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from umis_control.model import ModelError, load_description, load_model
+from umis_control.model import (ModelError, forward_dynamics, gravity_torque, kinetic_energy,
+                                load_description, load_model, mass_matrix, violated_stops)
 from umis_control.model.urdf import urdf_string
 from umis_control.model.urdf_loop import loop_tree
+from umis_sim.plant import Plant, PlantOptions
 
 ENP_PATH = Path(__file__).resolve().parents[1] / 'config' / 'enp.yaml'
 L2, L3 = 0.4, 0.1                  # m: upper arm and coupler, crank (reference section 8)
@@ -97,3 +101,227 @@ def test_a_coupling_without_loop_bodies_is_still_refused(enp):
     serial_equivalent = dataclasses.replace(enp.description, loop_bodies=())
     with pytest.raises(ModelError, match='without loop bodies'):
         urdf_string(serial_equivalent)
+
+
+def test_pybullet_reads_every_bodys_mass_and_inertia(enp):
+    import pybullet
+    plant = Plant(enp.description)
+    try:
+        names = {pybullet.getJointInfo(plant.body, i, physicsClientId=plant.client)[12].decode(): i
+                 for i in range(pybullet.getNumJoints(plant.body, physicsClientId=plant.client))}
+        for body in enp.description.links + enp.description.loop_bodies:
+            info = pybullet.getDynamicsInfo(plant.body, names[body.name],
+                                            physicsClientId=plant.client)
+            assert info[0] == pytest.approx(body.mass)
+            assert np.sort(info[2]) == pytest.approx(np.sort(np.diag(body.inertia)), rel=1e-6)
+            assert info[3] == pytest.approx(body.center_of_mass, abs=1e-12)
+    finally:
+        plant.close()
+
+
+# --- forward dynamics of the closed chain against the model ---------------------------------
+
+def measured_accelerations(plant, q, qd, tau):
+    """Accelerations (rad/s^2) of the constrained pybullet system under ``tau``, and the
+    state they belong to: one step from the closed state (q, qd), then
+    a = (v_2 - v_1) / dt over the next. The parallelogram's passive angles are linear in q
+    (alpha = theta_3 - theta_2), so the pin's velocity-level constraint is exact along the
+    motion and semi-implicit Euler's a = M^-1 (tau - V - G) at (q_1, v_1) holds to round-off;
+    the first step only sets the solver going from a state it did not reach itself."""
+    plant.reset(q, qd)
+    s1 = plant.step(tau)
+    s2 = plant.step(tau)
+    return (s2.velocities - s1.velocities) / plant.options.time_step, s1
+
+
+def relative_error(a, a_model) -> float:
+    """|a - a_model| / |a_model| (2-norms)."""
+    return float(np.linalg.norm(a - a_model) / np.linalg.norm(a_model))
+
+
+def random_case(enp, rng):
+    q = random_inside(enp, rng)
+    qd = rng.uniform(-0.5, 0.5, 6) * enp.velocity_limits
+    tau = gravity_torque(enp, q) + mass_matrix(enp, q) @ rng.uniform(-5.0, 5.0, 6)
+    return q, qd, tau
+
+
+def test_closed_chain_accelerations_are_the_models_on_200_states(enp, rng):
+    """Gravity on, no friction, the plant's own step (2 kHz). Measured: max 1.7e-9 (median
+    2.3e-10) relative, the issue asked 1e-6. What is left is the pin's Baumgarte term (erp
+    0.2 of a round-off gap of 1e-16 m, over dt^2: about 1e-9 rad/s^2) and the solver's
+    tolerance; with erp 0 and 200 full sweeps it is 1e-11."""
+    plant = Plant(enp.description, PlantOptions(friction=False))
+    try:
+        worst = 0.0
+        for _ in range(STATES):
+            q, qd, tau = random_case(enp, rng)
+            a, s1 = measured_accelerations(plant, q, qd, tau)
+            worst = max(worst, relative_error(a, forward_dynamics(enp, s1.positions,
+                                                                  s1.velocities, tau)))
+            assert plant.closure_error() < 1e-12
+    finally:
+        plant.close()
+    assert worst < 1e-8
+
+
+def test_with_friction_the_accelerations_are_the_models_with_its_friction(enp, rng):
+    """Each motor's friction (5.19) is its velocity motor's force bound c + mu |qd|; while the
+    joint slides the solver applies exactly that. At 2 kHz the light wrist (4.5e-5 kg*m^2
+    about axis 6, 0.42 N*m of friction) stops within one period, as it should: the model's
+    sliding friction no longer applies, so the step is 10 us here. Measured: max 2.5e-9."""
+    plant = Plant(enp.description, PlantOptions(time_step=1e-5))
+    try:
+        worst = 0.0
+        for _ in range(50):
+            q, _, tau = random_case(enp, rng)
+            qd = rng.choice([-1.0, 1.0], 6) * rng.uniform(0.2, 0.5, 6) * enp.velocity_limits
+            a, s1 = measured_accelerations(plant, q, qd, tau)
+            worst = max(worst, relative_error(a, forward_dynamics(
+                enp, s1.positions, s1.velocities, tau, friction=True)))
+    finally:
+        plant.close()
+    assert worst < 1e-8
+
+
+def test_the_comparison_sees_a_one_percent_error_in_the_bodies(enp, rng):
+    """The same measurement against a plant whose masses and inertias are off by up to 1 %."""
+    plant = Plant(enp.description, PlantOptions(friction=False, perturbation_percent=1.0,
+                                                perturbation_seed=1))
+    try:
+        q, qd, tau = random_case(enp, rng)
+        a, s1 = measured_accelerations(plant, q, qd, tau)
+    finally:
+        plant.close()
+    assert relative_error(a, forward_dynamics(enp, s1.positions, s1.velocities, tau)) > 1e-4
+
+
+# --- energy, closure, holding ----------------------------------------------------------------
+
+def free_run_energy_drift(enp, time_step: float):
+    """The free closed chain (no gravity, friction, torque, stops) for 2 s from a moving
+    start: the largest |E - E_0| / E_0 of E = 1/2 qd^T M qd, and the largest pin gap (m)."""
+    start = enp.description.pose('verification_4')
+    plant = Plant(enp.description, PlantOptions(
+        time_step=time_step, gravity=False, friction=False, stop_torque=0.0,
+        initial_positions=start, initial_velocities=(0.5, 0.4, 0.6, 2.0, -2.0, 3.0)))
+    try:
+        s = plant.read()
+        energy0 = kinetic_energy(enp, s.positions, s.velocities)
+        drift, gap, alpha = 0.0, 0.0, []
+        every = int(round(0.01 / time_step))
+        for k in range(int(round(2.0 / time_step))):
+            s = plant.step(np.zeros(6))
+            if k % every == 0:
+                drift = max(drift, abs(kinetic_energy(enp, s.positions, s.velocities) - energy0))
+                gap = max(gap, plant.closure_error())
+                alpha.append(s.positions[2] - s.positions[1])
+    finally:
+        plant.close()
+    assert max(np.abs(alpha)) < ALPHA_STOP          # the run stays on the parallelogram's side
+    return drift / energy0, gap
+
+
+def test_the_free_closed_chain_keeps_its_energy_and_stays_closed(enp):
+    """Measured: 8.0e-5 of E_0 at 2 kHz, 4.0e-5 at 4 kHz (semi-implicit Euler's first-order
+    energy error, bounded, no drift of the loop's making); pin gap 2e-15 m."""
+    drift, gap = free_run_energy_drift(enp, 0.0005)
+    half_step_drift, _ = free_run_energy_drift(enp, 0.00025)
+    assert drift < 1.2e-4
+    assert 0.45 < half_step_drift / drift < 0.55          # first order in the step: the integrator's
+    assert gap < 1e-12
+
+
+def test_with_gravity_the_driven_loop_stays_closed(enp, rng):
+    """Gravity, friction, torques that move the arm about (inside its stops). Measured: 6e-11 m,
+    the solver's tolerance where the motors' friction goes from sticking to sliding (solved
+    to convergence, 2000 sweeps, it is 3e-16 m). A stop's impact opens it by up to 3e-9 m
+    for a step, closed again by the Baumgarte term within a few."""
+    q0 = enp.description.pose('verification_4')
+    plant = Plant(enp.description, PlantOptions(initial_positions=q0))
+    hold = gravity_torque(enp, q0)
+    try:
+        worst = 0.0
+        for k in range(2000):
+            t = k * plant.options.time_step
+            s = plant.step(hold + 2.5 * np.sin(3.0 * t + np.arange(6))
+                           * np.array([1, 1, 1, 0.05, 0.05, 0.05]))
+            if k % 50 == 0:
+                worst = max(worst, plant.closure_error())
+                assert not violated_stops(enp, s.positions)
+        assert np.max(np.abs(s.positions - q0)) > 0.05          # it did move
+    finally:
+        plant.close()
+    assert worst < 1e-9
+
+
+def hold_drift(enp, q0, friction: bool, duration: float = 2.0) -> np.ndarray:
+    """max |q - q_0| (rad) every 0.25 s while the constant G(q_0) alone holds the arm."""
+    plant = Plant(enp.description, PlantOptions(initial_positions=q0, friction=friction))
+    try:
+        tau = gravity_torque(enp, q0)
+        drift = []
+        for k in range(1, int(round(duration / plant.options.time_step)) + 1):
+            s = plant.step(tau)
+            if k % 500 == 0:
+                drift.append(float(np.max(np.abs(s.positions - q0))))
+    finally:
+        plant.close()
+    return np.array(drift)
+
+
+@pytest.mark.parametrize('pose, friction', [('ik_example', False), ('verification_4', True),
+                                            ('random', True)])
+def test_the_plant_holds_under_the_models_gravity_torque(enp, rng, pose, friction):
+    """G(q_0), no brake, for 2 s; the issue asked 1e-3 rad. Measured: 2.4e-13 rad without
+    friction at ik_example (the wrist hangs), 1e-8 rad with friction (the plant as it runs:
+    stiction holds the rest, the solver's creep is 5e-9 rad/s: umis_sim/closed_chain.py)."""
+    q0 = random_inside(enp, rng) if pose == 'random' else np.array(enp.description.pose(pose))
+    assert hold_drift(enp, q0, friction).max() < 1e-6
+
+
+def test_unheld_by_friction_an_upright_wrist_leaves_as_the_model_linearised_says(enp):
+    """Without friction, verification_4 is an unstable equilibrium (wrist 5 upright, 60 deg):
+    the round-off (1e-16) grows as exp(lambda t), lambda^2 the largest eigenvalue of
+    -M^-1 dG/dq (16.2 /s), to 0.06 rad in 2 s. No plant holds that within 1e-3 rad; this
+    one leaves at the model's rate (measured 16.17 /s)."""
+    q0 = np.array(enp.description.pose('verification_4'))
+    h = 1e-6
+    dG = np.array([(gravity_torque(enp, q0 + e) - gravity_torque(enp, q0 - e)) / (2 * h)
+                   for e in np.eye(6) * h]).T
+    rate = math.sqrt(max(np.linalg.eigvals(np.linalg.solve(mass_matrix(enp, q0), -dG)).real))
+    drift = hold_drift(enp, q0, friction=False)
+    measured = math.log(drift[5] / drift[3]) / 0.5               # 1.0 s to 1.5 s
+    assert measured == pytest.approx(rate, rel=0.01)
+
+
+def test_the_passive_elbow_stops_at_its_stop(enp):
+    """Motor 3 drives the forearm down against alpha's stop (-60 deg): the elbow holds it."""
+    q0 = np.array(enp.description.pose('verification_4'))
+    plant = Plant(enp.description, PlantOptions(initial_positions=q0))
+    push = gravity_torque(enp, q0) - np.array([0.0, 0.0, 6.0, 0.0, 0.0, 0.0])
+    try:
+        for _ in range(4000):
+            s = plant.step(push)
+        assert s.positions[2] - s.positions[1] == pytest.approx(-ALPHA_STOP, abs=1e-3)
+        assert abs(s.velocities[2] - s.velocities[1]) < 1e-3
+        assert plant.closure_error() < 1e-8
+    finally:
+        plant.close()
+
+
+def test_step_cycle_is_step_row_by_row_on_the_loop(enp, rng):
+    q0 = random_inside(enp, rng)
+    efforts = gravity_torque(enp, q0) + rng.uniform(-1.0, 1.0, (5, 6))
+    brakes = np.zeros((5, 6), dtype=bool)
+    brakes[3:, 0] = True
+    by_period, at_once = (Plant(enp.description, PlantOptions(initial_positions=q0))
+                          for _ in range(2))
+    try:
+        rows = [by_period.step(e, b) for e, b in zip(efforts, brakes)]
+        pos, vel, _ = at_once.step_cycle(efforts, brakes)
+        assert np.array_equal(pos, [r.positions for r in rows])
+        assert np.array_equal(vel, [r.velocities for r in rows])
+    finally:
+        by_period.close()
+        at_once.close()

@@ -12,6 +12,10 @@ does not do in torque mode, this class does:
 - joint-limit stops: past a limit the motor pushes back with the stop torque;
 - brakes (axes that have one) hold their joint when engaged, up to the brake torque.
 
+An arm with loop bodies (seed 000's parallelogram) is the tree of its mechanism, its loop
+closed by a pin (:mod:`umis_sim.closed_chain`); the above acts on each motor's joint (the
+crank for seed 000's motor 3), and the passive joints' stops on theirs.
+
 Options a user expects are in :class:`PlantOptions`.
 """
 from __future__ import annotations
@@ -28,6 +32,7 @@ from umis_control.model.perturbation import perturb_description
 from umis_control.model.urdf import write_urdf
 
 from ._plant_kernels import motor_targets
+from .closed_chain import load_closed_chain
 
 __all__ = ['PlantOptions', 'PlantState', 'Plant']
 
@@ -57,6 +62,11 @@ class PlantState(NamedTuple):
 class Plant:
     """One pybullet world holding the arm. ``step(efforts, brakes)`` advances one period."""
 
+    def __new__(cls, description: RobotDescription, options: PlantOptions = PlantOptions()):
+        if cls is Plant and description.loop_bodies:
+            cls = _ClosedChainPlant         # a loop to close, passive joints' stops
+        return object.__new__(cls)
+
     def __init__(self, description: RobotDescription, options: PlantOptions = PlantOptions()):
         import pybullet
         self._pb = pybullet
@@ -85,28 +95,42 @@ class Plant:
         self._friction = fr if options.friction else np.zeros_like(fr)
 
         self.client = pybullet.connect(pybullet.DIRECT)
-        with tempfile.TemporaryDirectory() as tmp:
-            urdf = write_urdf(self.description, os.path.join(tmp, 'plant.urdf'),
-                              options.payload_mass)
-            self.body = pybullet.loadURDF(str(urdf), useFixedBase=True,
-                                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
-                                          physicsClientId=self.client)
+        chain = None
+        if not self.description.loop_bodies:
+            with tempfile.TemporaryDirectory() as tmp:
+                urdf = write_urdf(self.description, os.path.join(tmp, 'plant.urdf'),
+                                  options.payload_mass)
+                self.body = pybullet.loadURDF(str(urdf), useFixedBase=True,
+                                              flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                                              physicsClientId=self.client)
+        else:
+            chain = load_closed_chain(pybullet, self.client, self.description,
+                                      options.payload_mass)
+            self.body = chain.body
+        self.closed_chain = chain
         pb, c, b = pybullet, self.client, self.body
         pb.setTimeStep(options.time_step, physicsClientId=c)
         pb.setPhysicsEngineParameter(numSubSteps=0, physicsClientId=c)
         g = description.gravity if options.gravity else (0.0, 0.0, 0.0)
         pb.setGravity(*g, physicsClientId=c)
-        self.joint_indices = [i for i in range(pb.getNumJoints(b, physicsClientId=c))
-                              if pb.getJointInfo(b, i, physicsClientId=c)[2] == pb.JOINT_REVOLUTE]
+        if chain is None:
+            self.joint_indices = [i for i in range(pb.getNumJoints(b, physicsClientId=c))
+                                  if pb.getJointInfo(b, i, physicsClientId=c)[2] == pb.JOINT_REVOLUTE]
+        else:                           # the motors' joints; the passive ones are not read
+            self.joint_indices = chain.motor_joints
         if len(self.joint_indices) != n:
             raise RuntimeError(f'URDF has {len(self.joint_indices)} revolute joints, expected {n}')
         for link in range(-1, pb.getNumJoints(b, physicsClientId=c)):
             pb.changeDynamics(b, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                               physicsClientId=c)
-        for j, q, qd in zip(self.joint_indices, q0, qd0):
-            pb.resetJointState(b, j, q, qd, physicsClientId=c)
-        pb.setJointMotorControlArray(b, self.joint_indices, pb.VELOCITY_CONTROL,
-                                     targetVelocities=[0.0] * n, forces=[0.0] * n,
+        if chain is None:
+            for j, q, qd in zip(self.joint_indices, q0, qd0):
+                pb.resetJointState(b, j, q, qd, physicsClientId=c)
+        else:
+            chain.reset(pb, c, q0, qd0)
+        free = self.joint_indices if chain is None else chain.tree_joints
+        pb.setJointMotorControlArray(b, free, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[0.0] * len(free), forces=[0.0] * len(free),
                                      physicsClientId=c)
         self.dof = n
         self.step_count = 0
@@ -119,6 +143,21 @@ class Plant:
     @property
     def time(self) -> float:
         return self.step_count * self.options.time_step
+
+    def reset(self, positions, velocities):
+        """Put the arm at ``positions`` (rad) and ``velocities`` (rad/s) of the motors' joints,
+        a closed loop's passive joints where the loop closes; the time runs on."""
+        q, qd = np.array(positions, dtype=float), np.array(velocities, dtype=float)
+        for name, v in (('positions', q), ('velocities', qd)):
+            if v.shape != (self.dof,) or not np.isfinite(v).all():
+                raise ValueError(f'{name}: expected {self.dof} finite values, got {v.tolist()}')
+        pb, c = self._pb, self.client
+        if self.closed_chain is None:
+            for j, angle, rate in zip(self.joint_indices, q, qd):
+                pb.resetJointState(self.body, j, angle, rate, physicsClientId=c)
+        else:
+            self.closed_chain.reset(pb, c, q, qd)
+        return self.read()
 
     def read(self) -> PlantState:
         states = self._pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
@@ -188,3 +227,40 @@ class Plant:
         if self.client is not None:
             self._pb.disconnect(self.client)
             self.client = None
+
+
+class _ClosedChainPlant(Plant):
+    """The plant of an arm whose loop is closed by a pin (:mod:`umis_sim.closed_chain`).
+
+    The same as :class:`Plant` per motor (torque on the motor's joint, friction, stops,
+    brakes; positions and rates read on it: the crank's angle is seed 000's theta_3). The
+    passive joints' stops (``kinematics.serial_joints``, the elbow alpha) act through their
+    own velocity motors, from q_s = G q of the motors' state.
+    """
+
+    def __init__(self, description: RobotDescription, options: PlantOptions = PlantOptions()):
+        super().__init__(description, options)
+        chain = self.closed_chain
+        self._stop_rows = chain.passive_stop_rows
+        k = len(chain.passive_stop_joints)
+        self._stop_lower, self._stop_upper = chain.passive_lower, chain.passive_upper
+        self._stop_none, self._stop_friction = np.zeros(k, dtype=bool), np.zeros((k, 4))
+        self._stop_target, self._stop_force = np.zeros(k), np.zeros(k)
+
+    def _motor_targets(self, q: np.ndarray, qd: np.ndarray, brakes: np.ndarray):
+        """The motors' (target, force), and the passive stops' motors set for the period."""
+        opt = self.options
+        if len(self._stop_rows):
+            motor_targets(self._stop_rows @ q, self._stop_rows @ qd, self._stop_none,
+                          self._stop_none, self._stop_lower, self._stop_upper, self._stop_friction,
+                          opt.stop_stiffness, opt.stop_torque, opt.brake_torque,
+                          self._stop_target, self._stop_force)
+            self._pb.setJointMotorControlArray(
+                self.body, self.closed_chain.passive_stop_joints, self._pb.VELOCITY_CONTROL,
+                targetVelocities=self._stop_target.tolist(), forces=self._stop_force.tolist(),
+                physicsClientId=self.client)
+        return super()._motor_targets(q, qd, brakes)
+
+    def closure_error(self) -> float:
+        """Largest gap (m) between the two points a pin of the loop holds together."""
+        return self.closed_chain.closure_error(self._pb, self.client)
