@@ -10,33 +10,19 @@ the constrained system under given motor torques against the model's ``forward_d
 import hashlib
 import math
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from umis_control.model import (ModelError, forward_dynamics, gravity_torque, kinetic_energy,
-                                load_description, load_model, mass_matrix, violated_stops)
+                                load_description, mass_matrix, violated_stops)
 from umis_control.model.urdf import urdf_string
 from umis_control.model.urdf_loop import loop_tree
 from umis_sim.plant import Plant, PlantOptions
 
-ENP_PATH = Path(__file__).resolve().parents[1] / 'config' / 'enp.yaml'
-L2, L3 = 0.4, 0.1                  # m: upper arm and coupler, crank (reference section 8)
-ALPHA_STOP = math.radians(60.0)    # theta_m
+from test_enp_dynamics import ALPHA_STOP, L2, L3, enp, random_inside  # noqa: F401 (the fixture)
+
 STATES = 200
-
-
-@pytest.fixture(scope='module')
-def enp():
-    return load_model(ENP_PATH)
-
-
-def random_inside(enp, rng):
-    """Actuated joints inside every stop: theta_2 and alpha drawn, theta_3 = theta_2 + alpha."""
-    q = rng.uniform(enp.lower_limits, enp.upper_limits)
-    q[2] = q[1] + rng.uniform(-ALPHA_STOP, ALPHA_STOP)
-    return q
 
 
 # --- the URDF ------------------------------------------------------------------------------
@@ -228,7 +214,7 @@ def test_the_free_closed_chain_keeps_its_energy_and_stays_closed(enp):
     drift, gap = free_run_energy_drift(enp, 0.0005)
     half_step_drift, _ = free_run_energy_drift(enp, 0.00025)
     assert drift < 1.2e-4
-    assert 0.45 < half_step_drift / drift < 0.55          # first order in the step: the integrator's
+    assert 0.45 < half_step_drift / drift < 0.55      # first order in the step: the integrator's
     assert gap < 1e-12
 
 

@@ -114,8 +114,9 @@ class Plant:
         g = description.gravity if options.gravity else (0.0, 0.0, 0.0)
         pb.setGravity(*g, physicsClientId=c)
         if chain is None:
-            self.joint_indices = [i for i in range(pb.getNumJoints(b, physicsClientId=c))
-                                  if pb.getJointInfo(b, i, physicsClientId=c)[2] == pb.JOINT_REVOLUTE]
+            self.joint_indices = [
+                i for i in range(pb.getNumJoints(b, physicsClientId=c))
+                if pb.getJointInfo(b, i, physicsClientId=c)[2] == pb.JOINT_REVOLUTE]
         else:                           # the motors' joints; the passive ones are not read
             self.joint_indices = chain.motor_joints
         if len(self.joint_indices) != n:

@@ -26,7 +26,6 @@ import numpy as np
 from .description import RobotDescription
 from .description_records import DHConvention
 from .errors import ModelError
-from .urdf_loop import loop_tree
 
 __all__ = ['urdf_string', 'write_urdf', 'revolute_joint_names', 'dh_frame_link_names']
 
@@ -76,6 +75,7 @@ def urdf_string(description: RobotDescription, payload_mass: float = 0.0) -> str
         raise ValueError(f'payload_mass: must be a finite non-negative mass, got {payload_mass!r}')
     k = description.kinematics
     if description.loop_bodies:         # the mechanism's tree; the loop is closed by the plant
+        from .urdf_loop import loop_tree    # (it takes this module's XML helpers)
         return loop_tree(description, payload_mass).urdf
     if k.convention is not DHConvention.STANDARD or k.coupling:
         raise ModelError(f'{description.source}: the URDF generator writes a serial chain in '

@@ -35,12 +35,14 @@ from .coupled_chain import chain_tree
 from .description import RobotDescription
 from .errors import ModelError
 from .robot import RobotModel
+from .urdf import _cylinder_between, _f, _massless_inertial
 
 __all__ = ['LoopTree', 'TreeJoint', 'LoopClosure', 'loop_tree']
 
 _CLOSURE_TOLERANCE = 1e-9        # m: a closure point must coincide this well on every sample
 _CLOSURE_SAMPLES = 12            # configurations the closure is solved and checked on
 _SAME_AXIS_TOLERANCE = 1e-12     # steps whose fixed parts differ less share an axis
+_BAR_RADIUS = 0.015              # m, the visuals' bars
 
 
 @dataclass(frozen=True)
@@ -94,10 +96,6 @@ class LoopTree:
                          for c in self.closures])
 
 
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
 def _rpy(R: np.ndarray) -> tuple:
     """URDF roll-pitch-yaw of R = Rz(yaw) Ry(pitch) Rx(roll)."""
     pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
@@ -123,21 +121,12 @@ def _inertial(mass: float, center_of_mass, inertia) -> str:
             f'iyy="{_f(I[1, 1])}" iyz="{_f(I[1, 2])}" izz="{_f(I[2, 2])}"/></inertial>')
 
 
-_MASSLESS = _inertial(0.0, (0.0, 0.0, 0.0), np.zeros((3, 3)))
+_MASSLESS = _massless_inertial()
 
 
-def _bar(p0, p1, radius: float = 0.015) -> str:
-    """A visual cylinder from p0 to p1 in the link's frame (empty if they coincide)."""
-    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
-    v = p1 - p0
-    length = float(np.linalg.norm(v))
-    if length < 1e-6:
-        return ''
-    u = v / length
-    rpy = (0.0, math.atan2(math.hypot(u[0], u[1]), u[2]), math.atan2(u[1], u[0]))
-    return (f'<visual><origin xyz="{" ".join(_f(x) for x in 0.5 * (p0 + p1))}" '
-            f'rpy="{" ".join(_f(x) for x in rpy)}"/><geometry><cylinder radius="{_f(radius)}" '
-            f'length="{_f(length)}"/></geometry><material name="link"/></visual>')
+def _bar(point) -> str:
+    """A visual bar from the link frame's origin to ``point`` (m)."""
+    return _cylinder_between((0.0, 0.0, 0.0), point, _BAR_RADIUS, 'link')
 
 
 def _step_frames(steps, thetas) -> tuple:
@@ -269,9 +258,9 @@ def loop_tree(description: RobotDescription, payload_mass: float = 0.0) -> LoopT
     bars = {name: '' for name in names}
     for step in tree.steps:
         if step.parent >= 0:
-            bars[names[step.parent]] += _bar((0.0, 0.0, 0.0), step.pre_translation)
+            bars[names[step.parent]] += _bar(step.pre_translation)
     for c in closures:
-        bars[c.parent_link] += _bar((0.0, 0.0, 0.0), c.point_in_parent)
+        bars[c.parent_link] += _bar(c.point_in_parent)
     for k, step in enumerate(tree.steps):
         parent = 'base_link' if step.parent < 0 else names[step.parent]
         if k in bodies_on_step:
@@ -291,9 +280,9 @@ def loop_tree(description: RobotDescription, payload_mass: float = 0.0) -> LoopT
                             'radius="0.03" length="0.06"/></geometry><material name="joint"/>'
                             '</visual>')
             out.append(f'<link name={quoteattr(axis)}>{_MASSLESS}{joint_visual}'
-                       f'{_bar((0.0, 0.0, 0.0), step.post_translation)}</link>')
+                       f'{_bar(step.post_translation)}</link>')
             fixed_R, fixed_p = step.post_rotation, step.post_translation
-        else:                       # a frame of the sibling's body, turned by the offsets' difference
+        else:                   # a frame of the sibling's body, turned by the offsets' difference
             axis = f'axis_{joint_name[r]}'
             turn = _rot_z(step.offset - tree.steps[r].offset)
             fixed_R, fixed_p = turn @ step.post_rotation, turn @ step.post_translation
