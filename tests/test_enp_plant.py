@@ -311,3 +311,54 @@ def test_step_cycle_is_step_row_by_row_on_the_loop(enp, rng):
     finally:
         by_period.close()
         at_once.close()
+
+
+def test_motor_3_reads_the_crank_which_is_the_forearms_absolute_angle(enp):
+    """theta_3 (the model's, the crank's joint, motor 3's encoder) = theta_2 + alpha, the
+    forearm's absolute angle, with alpha read on pybullet's passive elbow."""
+    import pybullet
+    q0 = np.array(enp.description.pose('verification_4'))
+    plant = Plant(enp.description, PlantOptions(initial_positions=q0, friction=False))
+    tree = plant.closed_chain.tree
+    elbow = plant.closed_chain.tree_joints[[j.name for j in tree.joints].index('alpha')]
+    try:
+        hold = gravity_torque(enp, q0)
+        for k in range(400):
+            s = plant.step(hold + np.array([0.0, 0.5, -0.5, 0.0, 0.0, 0.0]))
+        alpha = pybullet.getJointState(plant.body, elbow, physicsClientId=plant.client)[0]
+    finally:
+        plant.close()
+    assert abs(s.positions[2] - q0[2]) > 0.01                       # the crank turned
+    assert s.positions[2] == pytest.approx(s.positions[1] + alpha, abs=1e-12)
+
+
+def test_the_self_locking_axes_brakes_hold_the_arm(enp):
+    """Brakes on axes 1-3 (self-locking, drive.brake) and no torque at all: the arm stays
+    (the wrist, brakeless, is held by its friction). Without the brakes it falls 1 rad in 1 s."""
+    q0 = np.array(enp.description.pose('verification_4'))
+    assert [j.drive.brake for j in enp.description.joints] == [True] * 3 + [False] * 3
+    plant = Plant(enp.description, PlantOptions(initial_positions=q0))
+    try:
+        for _ in range(2000):
+            s = plant.step(np.zeros(6), np.ones(6, dtype=bool))
+    finally:
+        plant.close()
+    assert np.max(np.abs(s.positions - q0)) < 1e-6
+
+
+def test_the_in_process_loop_runs_the_enp_arm_on_its_closed_loop_plant(enp):
+    """Boards, supervisor and computed-torque law (umis_sim.closed_loop) on this plant: the
+    arm's axes 1-3 follow a 1.5 s joint move (measured: 4.6e-3 rad while moving, 5e-4 at the
+    end), the wrist holds (1e-5). (Moved, the wrist lags by up to 0.35 rad: the description
+    has no motor inertia, so the law's PD torques on 1e-4 kg*m^2 of wrist are smaller than
+    the viscous friction it does not compensate; a matter of the description and the gains.)"""
+    from umis_control.trajectory.plan import plan_joint_move
+    from umis_sim.closed_loop import run_closed_loop
+    d = enp.description
+    q0 = np.array(d.pose('verification_4'))
+    q1 = q0 + np.radians([20.0, -15.0, 10.0, 0.0, 0.0, 0.0])
+    trajectory = plan_joint_move(enp, q0, [q1], [1.5], 1.0 / d.control.rate)
+    run = run_closed_loop(d, trajectory, plant_options=PlantOptions(initial_positions=tuple(q0)))
+    assert [event for _, event in run.events] == ['started', 'finished']
+    assert np.max(np.abs(run.q_true[-1, :3] - q1[:3])) < 2e-3
+    assert np.max(np.abs(run.q_true - run.q_desired)) < 1e-2
