@@ -362,3 +362,40 @@ def test_the_in_process_loop_runs_the_enp_arm_on_its_closed_loop_plant(enp):
     assert [event for _, event in run.events] == ['started', 'finished']
     assert np.max(np.abs(run.q_true[-1, :3] - q1[:3])) < 2e-3
     assert np.max(np.abs(run.q_true - run.q_desired)) < 1e-2
+
+
+def test_a_payload_at_the_tool_point_is_what_the_model_with_that_payload_holds(enp):
+    """0.5 kg at the tool point (the loop URDF's ``tool`` link): the model with the payload
+    (with_payload) holds it, the model without lets it move."""
+    from umis_control.model import RobotModel
+    from umis_control.model.payload import with_payload
+    q0 = np.array(enp.description.pose('verification_4'))
+    loaded = RobotModel.from_description(with_payload(enp.description, 0.5))
+    drift = {}
+    for name, model in (('with', loaded), ('without', enp)):
+        plant = Plant(enp.description, PlantOptions(initial_positions=q0, friction=False,
+                                                    payload_mass=0.5))
+        try:
+            tau = gravity_torque(model, q0)
+            for _ in range(400):
+                s = plant.step(tau)
+        finally:
+            plant.close()
+        drift[name] = float(np.max(np.abs(s.positions - q0)))
+    assert drift['with'] < 1e-9 and drift['without'] > 1e-3
+
+
+def test_reset_puts_either_arm_at_a_state(enp, model, rng):
+    for arm in (model, enp):
+        q = random_inside(enp, rng) if arm is enp else model.lower_limits + 0.5
+        qd = rng.uniform(-0.5, 0.5, 6)
+        plant = Plant(arm.description)
+        try:
+            s = plant.reset(q, qd)
+            assert np.array_equal(s.positions, q) and np.allclose(s.velocities, qd, atol=1e-15)
+            if arm is enp:
+                assert plant.closure_error() < 1e-15
+            with pytest.raises(ValueError, match='positions'):
+                plant.reset(q[:5], qd)
+        finally:
+            plant.close()
