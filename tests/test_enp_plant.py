@@ -399,3 +399,12 @@ def test_reset_puts_either_arm_at_a_state(enp, model, rng):
                 plant.reset(q[:5], qd)
         finally:
             plant.close()
+
+
+def test_a_passive_stop_on_a_motors_joint_is_refused(enp):
+    import dataclasses
+    from umis_control.model.description_records import PassiveLimit
+    k = dataclasses.replace(enp.description.kinematics,
+                            passive_limits=(PassiveLimit('theta_2', 1, 0.0, 1.0),))
+    with pytest.raises(ValueError, match='every passive stop must be on a passive joint'):
+        Plant(dataclasses.replace(enp.description, kinematics=k))

@@ -89,6 +89,9 @@ def load_closed_chain(pb, client: int, description: RobotDescription,
     stops = [(joint_index[j.name], j.coefficients, p.min, p.max)
              for p in description.kinematics.passive_limits
              for j in tree.joints if j.serial_index == p.index and j.motor < 0]
+    if len(stops) != len(description.kinematics.passive_limits):
+        raise ValueError(f'{description.source}: kinematics.serial_joints: every passive stop '
+                         'must be on a passive joint of the tree (a DH joint no motor turns alone)')
     pins = []
     for closure in tree.closures:
         parent, child = link_index[closure.parent_link], link_index[closure.child_link]

@@ -104,8 +104,12 @@ class Plant:
                                               flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
                                               physicsClientId=self.client)
         else:
-            chain = load_closed_chain(pybullet, self.client, self.description,
-                                      options.payload_mass)
+            try:
+                chain = load_closed_chain(pybullet, self.client, self.description,
+                                          options.payload_mass)
+            except Exception:
+                pybullet.disconnect(self.client)        # a description it cannot close
+                raise
             self.body = chain.body
         self.closed_chain = chain
         pb, c, b = pybullet, self.client, self.body
