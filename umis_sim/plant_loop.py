@@ -127,8 +127,11 @@ class PlantLoop:
             return (f'joint_boards/drive: expected {n * self.dof} finite values ({self.dof} axes '
                     f'x [brake, {n - 1} efforts]), got {data.size}; ignored')
         rows = data.reshape(self.dof, n)
-        problems = [f'axis {a}: {p}' for a in range(1, self.dof + 1)
-                    if (p := self.drive_problem(a, cycle, rows[a - 1]))]
+        fine = (self.cycle - 1 <= cycle <= self.cycle                 # the common case, at once
+                and np.all((rows[:, 0] == 0.0) | (rows[:, 0] == 1.0))
+                and np.all(np.abs(rows[:, 1:]).max(axis=1) <= self.effort_limits * (1 + 1e-12)))
+        problems = [] if fine else [f'axis {a}: {p}' for a in range(1, self.dof + 1)
+                                    if (p := self.drive_problem(a, cycle, rows[a - 1]))]
         if problems:                          # the bus frame is one message: all or nothing
             self.refused_drives += 1
             return f'joint_boards/drive: {problems[0]}; ignored'
