@@ -189,3 +189,16 @@ def test_a_forged_reference_is_refused_and_the_move_stops_holding(core, change, 
     assert np.abs(core.supervisor.hold_position - hold).max() < 1e-9
     core.take_reference(3 * P, _sample(3, 100))                        # the rest of the move: ignored
     assert core.take_reports(3 * P, _all())[-1].result.mode == 'holding'
+
+
+def test_a_move_with_instants_skipped_is_not_taken_for_a_jump(core):
+    """Real time may skip a sample: the rate is judged over the gap, from the move's last one."""
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    v = core.velocity_limits[0] * 0.5
+    for k, dq in ((1, 0.0), (9, 8 * 0.0025 * v)):            # 8 cycles later, moved at half speed
+        q = Q.copy()
+        q[0] += dq
+        s = ReferenceSample(k * P * 1e-9, q, np.zeros(6), np.zeros(6), 100 * P * 1e-9, 'm')
+        core.take_reference(k * P, s)
+    assert core.rejected_references == 0

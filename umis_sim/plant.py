@@ -144,6 +144,9 @@ class Plant:
         self._no_brakes = np.zeros(n, dtype=bool)
         self._target, self._force = np.zeros(n), np.zeros(n)
         self.read()
+        # the compiled kernel loads (or compiles) on its first call: here, not in the first
+        # cycle of a real-time run, where it cost the watchdogs ~0.2 s of lateness
+        self._motor_targets(self._q, self._qd, self._no_brakes)
 
     @property
     def time(self) -> float:

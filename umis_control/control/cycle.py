@@ -141,10 +141,12 @@ class ControllerCycle:
         # continuous: from the previous sample (or the hold position a move starts from) no
         # faster than the velocity limits allow
         prev = self.last_reference
-        if prev is not None and 0.0 < sample.time - prev.time <= 1.5 * self.period:
-            origin, dt = prev.q, sample.time - prev.time
+        if prev is not None and prev.move_id == sample.move_id:
+            if sample.time <= prev.time:
+                return ''                # an instant already seen: no rate to check
+            origin, dt = prev.q, sample.time - prev.time      # (real time may skip instants)
         elif self.supervisor is not None and self.supervisor.hold_position is not None:
-            origin, dt = self.supervisor.hold_position, self.period
+            origin, dt = self.supervisor.hold_position, self.period   # a move starts from it
         else:
             return ''
         jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
