@@ -146,7 +146,9 @@ class Plant:
         self.read()
         # the compiled kernel loads (or compiles) on its first call: here, not in the first
         # cycle of a real-time run, where it cost the watchdogs ~0.2 s of lateness
-        self._motor_targets(self._q, self._qd, self._no_brakes)
+        zero = np.zeros(n)
+        motor_targets(zero, zero, self._no_brakes, self._has_brake, self._lower, self._upper,
+                      self._friction, 0.0, 0.0, 0.0, np.zeros(n), np.zeros(n))
 
     @property
     def time(self) -> float:
