@@ -107,9 +107,13 @@ class Graph:
     def stop(self, timeout: float = 10.0):
         """End every process this graph started, by PID: SIGINT, SIGTERM, SIGKILL.
 
-        The recorder goes last, so that it holds everything the others published.
+        The plant goes first: sim time stops at a cycle the whole graph ran, so no recording
+        ends with cycles run while the others were already going (a shutdown's timing is the
+        wall clock's). The recorder goes last, so that it holds everything the others published.
         """
-        others = [p for n, p in self.procs.items() if n != 'recorder']
+        if 'plant' in self.procs:
+            self._end([self.procs['plant']], timeout)
+        others = [p for n, p in self.procs.items() if n not in ('recorder', 'plant')]
         self._end(others, timeout)
         if 'recorder' in self.procs:
             self._end([self.procs['recorder']], timeout)
