@@ -138,7 +138,8 @@ class BoardCycle:
         self.untrusted = ''                # why commands are refused (a second publisher)
         self.rejections: List[str] = []    # why values were refused, for the node's log
         self.published_state = board.state          # the state the diagnostics last said
-        self.status_every = int(round(1.0 / self.cycle_period))     # cycles: 1 s
+        self.cycles_per_second = int(round(1.0 / self.cycle_period))
+        self.status_every = self.cycles_per_second      # diagnostics once a second
 
     # --- the plant's side ----------------------------------------------------------------
     def frame_problem(self, cycle: int, t: float, positions, velocities) -> str:
@@ -160,7 +161,7 @@ class BoardCycle:
             return f'{where}: a sample is not finite or beyond {MAX_POSITION:g} rad, {MAX_VELOCITY:g} rad/s'
         if self.cycle >= 0:
             ahead = cycle - self.cycle
-            limit = 1 if self.lockstep else self.status_every
+            limit = 1 if self.lockstep else self.cycles_per_second
             if ahead > limit:
                 return (f'{where}: {ahead} cycles ahead of cycle {self.cycle} '
                         f'(at most {limit} {"in lockstep" if self.lockstep else "in real time"})')
