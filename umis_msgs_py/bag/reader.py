@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import struct
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,7 @@ _CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, si
 _U32 = struct.Struct('<I')
 _U64 = struct.Struct('<Q')
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8           # opcode, length, channel, sequence, times
+_FOOTER = struct.Struct('<BQQQI')               # opcode, length, summary start, offsets start, crc
 
 
 def check_mcap_magic(path: str) -> int:
@@ -80,7 +82,13 @@ class Recording:
                               f'is still writing; `umis recover {self.path}` saves what it holds')
         self._decoders = {}
         try:
-            self._reader = make_reader(self._file)
+            self._check_summary_crc()
+            self._file.seek(0)
+        except RecordingError:
+            self._file.close()
+            raise
+        try:
+            self._reader = make_reader(self._file, validate_crcs=True)   # chunk CRCs on iteration
             self.header = self._reader.get_header()
             self.summary = self._reader.get_summary()
         except (McapError, struct.error, ValueError, EOFError) as exc:
@@ -94,6 +102,25 @@ class Recording:
         except RecordingError:
             self._file.close()
             raise
+
+    def _check_summary_crc(self):
+        """The footer's CRC of the summary section (topics, schemas, counts, chunk indexes):
+        a damaged summary would make the reader look for other messages than the file holds."""
+        self._file.seek(self.size - 8 - _FOOTER.size)
+        opcode, length, summary_start, _, crc = _FOOTER.unpack(self._file.read(_FOOTER.size))
+        if opcode != 0x02 or length != 20:
+            raise ReaderError(f'{self.path}: no valid footer record before the closing magic; '
+                              f'`umis recover {self.path}` rewrites it')
+        if summary_start == 0 or crc == 0:
+            return                      # no summary (refused below) or a writer without CRC
+        if not 0 < summary_start < self.size - 8 - 4:
+            raise ReaderError(f'{self.path}: the footer points the summary at byte '
+                              f'{summary_start}, outside the file')
+        self._file.seek(summary_start)
+        if zlib.crc32(self._file.read(self.size - 8 - 4 - summary_start)) != crc:
+            raise ReaderError(f'{self.path}: the summary section fails its CRC (damaged topics, '
+                              f'counts or indexes); `umis recover {self.path}` rebuilds it from '
+                              f'the data')
 
     def _load_summary(self):
         self.profile = self.header.profile
@@ -215,6 +242,7 @@ class Recording:
                 done += c.chunk_length
                 if progress is not None:
                     progress(done / total)
+            self._check_index_counts(wanted, parts)
         out = {}
         for cid, topic in wanted.items():
             out[topic] = self._assemble(topic, parts[cid])
@@ -230,7 +258,6 @@ class Recording:
                               f'({type(exc).__name__}: {exc})') from None
 
     def _read_chunk_unchecked(self, c, wanted, parts):
-        import zlib
         if c.chunk_start_offset + c.chunk_length + c.message_index_length > self.size:
             raise ReaderError(f'{self.path}: the chunk at byte {c.chunk_start_offset} runs past '
                               f'the end of the file')
@@ -273,6 +300,7 @@ class Recording:
             if len(offsets) and (offsets.min() < 0 or offsets.max() + _MESSAGE_HEAD > len(data)):
                 raise ReaderError(f'{self.path}: a message index of the chunk at byte '
                                   f'{c.chunk_start_offset} points outside it')
+            self._check_index_entries(c, cid, data, offsets, log_times)
             lengths = np.zeros(len(offsets), dtype=np.int64)
             for k in range(8):
                 lengths |= data[offsets + 1 + k].astype(np.int64) << (8 * k)
@@ -284,6 +312,42 @@ class Recording:
                 sel = data_len == L
                 idx = offsets[sel, None] + _MESSAGE_HEAD + np.arange(L)
                 parts[cid].append((log_times[sel], data[idx]))
+
+    def _check_index_entries(self, c, cid, data, offsets, log_times):
+        """Each entry of a message index must point at a Message record of its channel with
+        its log time; else the index is damaged and reading through it would silently give a
+        subset (or other bytes) of the topic."""
+        if not len(offsets):
+            return
+        def u(at, width):
+            out = np.zeros(len(at), dtype=np.uint64)
+            for k in range(width):
+                out |= data[at + k].astype(np.uint64) << np.uint64(8 * k)
+            return out
+        bad = ((data[offsets] != 0x05) | (u(offsets + 9, 2) != cid)
+               | (u(offsets + 15, 8) != log_times.astype(np.uint64)))
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ReaderError(
+                f'{self.path}: the message index of channel {cid} ({self._topic_of(cid)}) in the '
+                f'chunk at byte {c.chunk_start_offset} is damaged: {int(bad.sum())} of '
+                f'{len(offsets)} entries (the first: entry {k}) do not point at a message of '
+                f'that channel and time; `umis recover {self.path}` rebuilds the indexes from '
+                f'the data')
+
+    def _topic_of(self, cid) -> str:
+        return next((t for t, info in self.topics.items() if info.channel_id == cid), '?')
+
+    def _check_index_counts(self, wanted, parts):
+        """The entries read for each topic must number the summary's message count."""
+        for cid, topic in wanted.items():
+            got = sum(len(times) for times, _ in parts[cid])
+            expected = self.topics[topic].message_count
+            if self.summary.statistics is not None and got != expected:
+                raise ReaderError(
+                    f'{self.path}: {topic}: the message indexes list {got} messages, the summary '
+                    f'{expected}: a damaged index or summary; `umis recover {self.path}` '
+                    f'rebuilds both from the data')
 
     def _columns_by_iteration(self, wanted, parts, progress):
         groups = {cid: {} for cid in wanted}
