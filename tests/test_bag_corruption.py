@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from umis_msgs_py.bag import Recording, RecordingError, RecordingWriter, qos
+from umis_msgs_py.bag.recover import recover
 from umis_msgs_py.bag.schema import message_definition
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -98,6 +99,11 @@ def test_corrupted_copies_are_refused_or_read_exactly(tmp_path, compression):
         except RecordingError as exc:
             assert str(path) in str(exc), exc
             outcomes['refused'] += 1
+            if kind == 2:               # the data is intact: `umis recover` gets all of it back
+                out = tmp_path / f'bad{i}.recovered.mcap'
+                report = recover(str(path), str(out))
+                assert _same(_read(out), reference), (i, report)
+                out.unlink()
         else:
             assert _same(got, reference), f'corruption {i} (kind {kind}) read other data silently'
             outcomes['identical'] += 1
@@ -114,3 +120,8 @@ def test_a_zeroed_message_index_is_reported_with_the_way_out(tmp_path):
     path.write_bytes(bytes(bad))
     with pytest.raises(RecordingError, match=r'message index .* is damaged|umis recover'):
         _read(path)
+    reference = tmp_path / 'reference.mcap'
+    _write(reference, 'zstd')
+    report = recover(str(path), str(tmp_path / 'out.mcap'))
+    assert report.messages == 612 and not report.skipped      # through the chunk index: all of it
+    assert _same(_read(tmp_path / 'out.mcap'), _read(reference))

@@ -77,7 +77,9 @@ def cmd_recover(args) -> int:
     print(f'{state}saved {r.messages} messages on {r.channels} topics, '
           f'{r.duration:.3f} s of log time ({r.start_ns * 1e-9:.3f} .. {r.end_ns * 1e-9:.3f} s), '
           f'into {r.output}')
-    if not r.complete:
+    for lo, hi in r.skipped or ():
+        print(f'damaged bytes {lo}..{hi} passed over (to the next chunk that reads whole)')
+    if not r.complete and r.stopped_at != 'end of file':
         print(f'reading stopped: {r.stopped_at}')
     return 0
 

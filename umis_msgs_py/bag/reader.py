@@ -20,7 +20,7 @@ from .cdr import Decoder
 from .errors import ReaderError, RecordingError
 from .qos import load_profiles
 
-__all__ = ['Recording', 'TopicInfo', 'MAGIC', 'check_mcap_magic']
+__all__ = ['Recording', 'TopicInfo', 'MAGIC', 'check_mcap_magic', 'check_summary_crc']
 
 MAGIC = b'\x89MCAP0\r\n'
 _CHUNK_HEAD = struct.Struct('<BQQQQI')          # opcode, length, start, end, size, crc
@@ -45,6 +45,26 @@ def check_mcap_magic(path: str) -> int:
     if head != MAGIC:
         raise ReaderError(f'{path}: not an MCAP file (it starts with {head[:8]!r})')
     return size
+
+
+def check_summary_crc(f, size: int, path: str):
+    """ReaderError unless the footer is sound and the summary section passes the footer's CRC
+    (topics, schemas, counts, chunk indexes: a damaged summary would make a reader look for
+    other messages than the file holds). A file without a summary or CRC passes."""
+    f.seek(size - 8 - _FOOTER.size)
+    opcode, length, summary_start, _, crc = _FOOTER.unpack(f.read(_FOOTER.size))
+    if opcode != 0x02 or length != 20:
+        raise ReaderError(f'{path}: no valid footer record before the closing magic; '
+                          f'`umis recover {path}` rewrites it')
+    if summary_start == 0 or crc == 0:
+        return
+    if not 0 < summary_start < size - 8 - 4:
+        raise ReaderError(f'{path}: the footer points the summary at byte {summary_start}, '
+                          'outside the file')
+    f.seek(summary_start)
+    if zlib.crc32(f.read(size - 8 - 4 - summary_start)) != crc:
+        raise ReaderError(f'{path}: the summary section fails its CRC (damaged topics, counts or '
+                          f'indexes); `umis recover {path}` rebuilds it from the data')
 
 
 @dataclass
@@ -104,23 +124,7 @@ class Recording:
             raise
 
     def _check_summary_crc(self):
-        """The footer's CRC of the summary section (topics, schemas, counts, chunk indexes):
-        a damaged summary would make the reader look for other messages than the file holds."""
-        self._file.seek(self.size - 8 - _FOOTER.size)
-        opcode, length, summary_start, _, crc = _FOOTER.unpack(self._file.read(_FOOTER.size))
-        if opcode != 0x02 or length != 20:
-            raise ReaderError(f'{self.path}: no valid footer record before the closing magic; '
-                              f'`umis recover {self.path}` rewrites it')
-        if summary_start == 0 or crc == 0:
-            return                      # no summary (refused below) or a writer without CRC
-        if not 0 < summary_start < self.size - 8 - 4:
-            raise ReaderError(f'{self.path}: the footer points the summary at byte '
-                              f'{summary_start}, outside the file')
-        self._file.seek(summary_start)
-        if zlib.crc32(self._file.read(self.size - 8 - 4 - summary_start)) != crc:
-            raise ReaderError(f'{self.path}: the summary section fails its CRC (damaged topics, '
-                              f'counts or indexes); `umis recover {self.path}` rebuilds it from '
-                              f'the data')
+        check_summary_crc(self._file, self.size, self.path)
 
     def _load_summary(self):
         self.profile = self.header.profile
