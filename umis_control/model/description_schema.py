@@ -16,6 +16,7 @@ from .description_records import (DH, ArmKind, ControlSettings, DHConvention, Dr
                                   Joint, JointLimits, Kinematics, Link, LoopBody, LoopStep, Motor,
                                   NamedMove, PassiveLimit, Payload, RobotDescription,
                                   SingularityThresholds, Tool)
+from .description_ranges import check_ranges
 from .errors import DescriptionError
 
 __all__ = ['SCHEMA_VERSION', 'parse_description']
@@ -149,12 +150,13 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
 
     dof = len(joints)
     control = _parse_control(r, top['control'], dof)
-    poses = _parse_poses(r, top.get('poses', {}) or {}, dof)
-    moves = _parse_moves(r, top.get('moves', {}) or {}, dof, dict(poses))
+    poses = _parse_poses(r, _absent_is_empty(top, 'poses'), dof)     # '' is not "no poses"
+    moves = _parse_moves(r, _absent_is_empty(top, 'moves'), dof, dict(poses))
     kinematics = (_parse_kinematics(r, top['kinematics'], dof) if 'kinematics' in top
                   else Kinematics())
     loop_bodies = _parse_loop_bodies(r, top.get('loop_bodies', []) or [], dof,
                                      {l.name for l in links} | {tool.name})
+    check_ranges(top, source)          # magnitudes, once signs, types and relations passed
 
     return RobotDescription(name=name, description=description, gravity=gravity,
                             joints=joints, links=links, tool=tool, payload=payload,
@@ -284,6 +286,11 @@ def _parse_tolerances(r: _Reader, raw: Any, dof: int) -> dict:
     return out
 
 
+def _absent_is_empty(top: dict, key: str):
+    value = top.get(key)
+    return {} if value is None else value
+
+
 def _parse_poses(r: _Reader, raw: Any, dof: int) -> tuple:
     if not isinstance(raw, dict):
         r.fail('poses', 'must be a mapping of name -> joint angles (rad)')
@@ -407,6 +414,10 @@ def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
     names = ('coulomb_positive', 'coulomb_negative', 'viscous_positive', 'viscous_negative')
     f = r.mapping(j['friction'], fk, set(names))
     friction = Friction(**{k: r.number(f[k], f'{fk}.{k}', non_negative=True) for k in names})
+    for k in ('coulomb_positive', 'coulomb_negative'):     # the drive could not move the joint
+        if getattr(friction, k) >= limits.effort_peak:
+            r.fail(f'{fk}.{k}', f'{getattr(friction, k)!r} N*m is not below the joint\'s peak '
+                                f'torque effort_peak {limits.effort_peak!r} N*m')
     return Joint(name, dh, limits, drive, friction)
 
 
