@@ -19,6 +19,7 @@ setup(
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+        (f'share/{PACKAGE}/sweeps', glob('sweeps/*.yaml')),     # the example studies
     ],
     # Plain PyPI dependencies. The ROS 2 wheels are the `ros` extra: users of a full ROS
     # install (colcon) have rclpy and the messages from their distribution instead.
@@ -42,6 +43,8 @@ setup(
             # the two independent MCAP readers the recordings are checked against
             'mcap-ros2-support==0.6.0',
             'rosbags==0.11.9',
+            # the colcon test: builds the package in a temporary workspace (colcon from PyPI)
+            'colcon-common-extensions>=0.3',
         ],
     },
     entry_points={

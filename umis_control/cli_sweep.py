@@ -36,7 +36,7 @@ def cmd_sweep(args) -> int:
 def add_parser(sub):
     p = sub.add_parser('sweep', help='many runs over a grid or a random sample of settings, '
                                      'on a Dask cluster, into one table')
-    p.add_argument('spec', help='the sweep (YAML: fixed, grid, sample; see sweeps/table_9_1.yaml)')
+    p.add_argument('spec', help='the sweep (YAML: fixed, grid, sample; example: sweeps/table_9_1.yaml, installed as share/umis/sweeps/)')
     p.add_argument('-o', '--output', default='', help='the table (.csv, or .parquet with pyarrow; '
                    'default: NAME.csv here); a rerun skips the runs already in it')
     p.add_argument('--graph', action='store_true', help='each run as the whole ROS graph on a '

@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from umis_control.model import default_description_path, euler_xyz_from_rotation, tool_pose
+from umis_control.model import euler_xyz_from_rotation, tool_pose
+from umis_control.model.description import package_data_path
 
 __all__ = ['SEED', 'load_seed_results', 'seed_results_path', 'MoveTables', 'move_tables',
            'max_x_deviation', 'TOOL_COORDINATES']
@@ -21,8 +22,9 @@ __all__ = ['SEED', 'load_seed_results', 'seed_results_path', 'MoveTables', 'move
 TOOL_COORDINATES = ('phi', 'theta', 'psi', 'x', 'y', 'z')
 
 def seed_results_path() -> Path:
-    """The seed's result tables (001 tables 9.1, 10.1-10.4), next to the UMIS description."""
-    return default_description_path().with_name('umis_seed_results.yaml')
+    """The seed's result tables (001 tables 9.1, 10.1-10.4), shipped beside the UMIS
+    description (``config/``, installed as ``share/umis/config/``)."""
+    return package_data_path('config/umis_seed_results.yaml')
 
 
 def load_seed_results(path=None) -> dict:
