@@ -53,6 +53,45 @@ def _add_isolation(p: argparse.ArgumentParser):
                    help='discovery on the whole subnet (default: localhost only; or UMIS_NETWORK=1)')
 
 
+_FLAGS = (argparse._StoreTrueAction, argparse._StoreFalseAction, argparse._StoreConstAction,
+          argparse._HelpAction, argparse._VersionAction, argparse._CountAction)
+
+
+def _default_moves() -> str:
+    """The named moves of the shipped description, for `--move`'s help."""
+    try:
+        from .model import load_description
+        return ', '.join(m.name for m in load_description().moves)
+    except Exception as exc:        # help must print even without a description
+        return f'the description\'s named moves (cannot list them: {exc})'
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help states its default (unless it says it already, or the option is a
+    flag) and, when a metavar hides them, its choices; ``{moves}`` lists the shipped moves."""
+
+    def _format_action_invocation(self, action):
+        if not action.option_strings and isinstance(action.metavar, tuple):
+            return ' '.join(action.metavar)    # argparse < 3.13 cannot list a tuple metavar
+        return super()._format_action_invocation(action)
+
+    def _get_help_string(self, action):
+        text = action.help or ''
+        if '{moves}' in text:
+            text = text.replace('{moves}', _default_moves().replace('%', '%%'))
+        if action.choices is not None and action.metavar is not None:
+            text += ' (one of: ' + ', '.join(map(str, action.choices)).replace('%', '%%') + ')'
+        if ((action.option_strings or action.nargs in ('?', '*'))
+                and not isinstance(action, _FLAGS) and not action.required
+                and 'default' not in text and action.default not in (None, '', argparse.SUPPRESS)):
+            value = action.default
+            if isinstance(value, (list, tuple)):
+                value = ' '.join(map(str, value))
+            text += f' (default: {value})'.replace('%', '%%') if '%' in str(value) \
+                else ' (default: %(default)s)'
+        return text
+
+
 def _pose_dict(pose) -> dict:
     return dict(pose._asdict())
 
@@ -103,6 +142,10 @@ def cmd_ik(args) -> int:
                 notes.append('arm singular')
             print(f'  {k}. [{", ".join(f"{v:8.4f}" for v in s.q)}]  {flags}  '
                   + '; '.join(notes))
+    if not any(s.within_limits for s in solutions):      # listed all the same, for the record
+        print(f'umis ik: no solution: none of the {len(solutions)} solution(s) is inside the '
+              'joint limits', file=sys.stderr)
+        return EXIT_NO_SOLUTION
     return 0
 
 
@@ -177,8 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_fk)
 
     p = sub.add_parser('ik', help='every inverse-kinematics solution of a tool pose')
-    p.add_argument('pose', nargs=6, type=_finite_float, metavar='X Y Z PHI THETA PSI',
-                   help='position (m) and Euler X-Y-Z angles (rad)')
+    p.add_argument('pose', nargs=6, type=_finite_float, metavar=('X', 'Y', 'Z', 'PHI', 'THETA', 'PSI'),
+                   help='position (m) and Euler X-Y-Z angles (rad); exit 3 if no solution is '
+                        'inside the joint limits (they are listed all the same)')
     p.add_argument('--degrees', action='store_true', help='angles in degrees')
     _add_common(p)
     p.set_defaults(func=cmd_ik)
@@ -195,21 +239,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser('up', help='start the whole graph, run a named move, shut down')
-    p.add_argument('--move', default='reference', help='a move of the config (default: reference)')
-    p.add_argument('--law', default='computed_torque', choices=LAWS)
-    p.add_argument('--gains', default='hand_tuned', choices=GAINS)
-    p.add_argument('--friction-compensation', default='coulomb', choices=FRICTION_COMPENSATIONS)
+    p.add_argument('--move', default='reference', metavar='NAME',
+                   help='a named move of the config (the shipped one has: {moves}; default: reference)')
+    p.add_argument('--law', default='computed_torque', choices=LAWS, help='the control law')
+    p.add_argument('--gains', default='hand_tuned', choices=GAINS,
+                   help='gain set: hand-tuned (9.6)-(9.7), triple pole (9.4), response time (9.5)')
+    p.add_argument('--friction-compensation', default='coulomb', choices=FRICTION_COMPENSATIONS,
+                   help='friction the computed-torque law compensates')
     p.add_argument('--realtime', action='store_true', help='wall-clock paced instead of lockstep')
     p.add_argument('--no-friction', action='store_true', help='plant without joint friction')
     p.add_argument('--ideal-sensing', action='store_true', help='boards pass the true state')
     p.add_argument('--perturbation', type=_finite_float, default=0.0, help='+-%% on link masses/inertias')
-    p.add_argument('--perturbation-seed', type=int, default=0)
+    p.add_argument('--perturbation-seed', type=int, default=0, help='seed of the perturbation draw')
     p.add_argument('--payload', type=_finite_float, default=0.0,
                    help='kg at the tool: the plant carries it, the controller and the planner know it')
     p.add_argument('--unknown-payload', type=_finite_float, default=0.0, metavar='KG',
                    help='kg more at the tool that only the plant knows of (robustness studies)')
     p.add_argument('--separate-boards', action='store_true', help='one process per board')
-    p.add_argument('--log-dir', default='', help='where the nodes\' logs go (default: a temp dir)')
+    p.add_argument('--log-dir', default='', metavar='DIR',
+                   help='where the nodes\' logs go, one file per node (default: '
+                        'umis_up_<date>_<time>_<pid>/ in $ROS_LOG_DIR, else $ROS_HOME/log, else '
+                        '~/.ros/log; printed at start)')
     p.add_argument('--record', default='', metavar='FILE',
                    help='MCAP file of the run (default: recordings/up_<date>_<time>.mcap)')
     p.add_argument('--no-record', action='store_true', help='run without the recorder')
@@ -221,11 +271,15 @@ def build_parser() -> argparse.ArgumentParser:
                                     'PID, the seed\'s tables 10.1, 10.3, 10.4 and 9.1')
     p.add_argument('--perturbation', type=_finite_float, default=10.0,
                    help='table 9.1: +-%% on link masses and inertias (default 10)')
-    p.add_argument('--perturbation-seed', type=int, default=1)
+    p.add_argument('--perturbation-seed', type=int, default=1, help='seed of the perturbation draw')
     p.add_argument('--record-dir', default='',
                    help='where the four runs\' MCAP files go (default: recordings/demo_<date>_<time>)')
     p.add_argument('--no-record', action='store_true',
                    help='no recorder: the launcher computes the tables from what it received')
+    p.add_argument('--log-dir', default='', metavar='DIR',
+                   help='where the nodes\' logs go, a folder per run (default: '
+                        'umis_demo_<date>_<time>_<pid>/ in $ROS_LOG_DIR, else $ROS_HOME/log, else '
+                        '~/.ros/log; printed at start)')
     _add_isolation(p)
     _add_common(p)
     p.set_defaults(func=cmd_demo_graph)
@@ -242,12 +296,24 @@ def build_parser() -> argparse.ArgumentParser:
     add_parsers(sub, _finite_float)
     from .cli_sweep import add_parser as add_sweep_parser
     add_sweep_parser(sub)
+    for p in [parser, *sub.choices.values()]:     # every subcommand states its defaults
+        p.formatter_class = HelpFormatter
     return parser
 
 
 def _check_config(args):
     from .model import load_description
     load_description(args.config)          # bad config: fails here, before any process starts
+
+
+def _log_dir(args, command: str) -> str:
+    """The run's log folder (--log-dir, else one of its own under the ROS log folder), made
+    and announced on stderr before anything starts."""
+    from .run import default_log_dir
+    path = os.path.abspath(args.log_dir or default_log_dir(command))
+    os.makedirs(path, exist_ok=True)
+    print(f'[umis] logs: {path}', file=sys.stderr, flush=True)
+    return path
 
 
 def cmd_up(args) -> int:
@@ -273,7 +339,7 @@ def cmd_up(args) -> int:
                            perturbation_percent=args.perturbation,
                            perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
                            unmodelled_payload_mass=args.unknown_payload,
-                           separate_boards=args.separate_boards, log_dir=args.log_dir,
+                           separate_boards=args.separate_boards,
                            domain=args.domain, network=args.network)
     if not args.no_record:
         import os
@@ -283,6 +349,7 @@ def cmd_up(args) -> int:
             raise CliError(f'--record {path}: exists already (nothing was overwritten)')
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         options.record = path
+    options.log_dir = _log_dir(args, 'up')
     result = run_move(options, args.move)
     result.pop('record', None)
     if args.json:
@@ -328,7 +395,8 @@ def cmd_demo_graph(args) -> int:
         if taken:
             raise CliError(f'--record-dir {record_dir}: holds {taken[0]}.mcap already (nothing was overwritten)')
     result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress,
-                  record_dir=record_dir, domain=args.domain, network=args.network)
+                  record_dir=record_dir, domain=args.domain, network=args.network,
+                  log_dir=_log_dir(args, 'demo'))
     if args.json:
         print(to_json(result))
     else:

@@ -231,28 +231,31 @@ def add_parsers(sub, finite_float):
     p = sub.add_parser('record', help='record the graph\'s topics into an MCAP file (Ctrl-C ends it)')
     p.add_argument('-o', '--output', default='', help='the .mcap file (default umis_<date>_<time>.mcap)')
     p.add_argument('--topics', nargs='+', default=None, help='only these topics (default: all)')
-    p.add_argument('--pattern', default='', help='regular expression of topics to record')
-    p.add_argument('--exclude', default='', help='regular expression of topics not to record')
-    p.add_argument('--compression', default='zstd', choices=['zstd', 'lz4', 'none'])
+    p.add_argument('--pattern', default='', help='regular expression of topics to record (default: every topic)')
+    p.add_argument('--exclude', default='', help='regular expression of topics not to record (default: none excluded)')
+    p.add_argument('--compression', default='zstd', choices=['zstd', 'lz4', 'none'],
+                   help='chunk compression')
     p.add_argument('--split-size', type=finite_float, default=0.0, help='new file past this many MB')
     p.add_argument('--split-duration', type=finite_float, default=0.0, help='new file every S s of log time')
     p.add_argument('--wall-time', action='store_true', help='log time from the wall clock, not /clock')
-    p.add_argument('--report', default='', help='write the counts at exit to this JSON file')
+    p.add_argument('--report', default='', help='write the counts at exit to this JSON file (default: no report)')
     p.set_defaults(func=cmd_record)
 
     p = sub.add_parser('recover', help='rewrite a truncated recording into a valid MCAP file')
-    p.add_argument('file')
+    p.add_argument('file', help='the truncated .mcap file (left untouched)')
     p.add_argument('-o', '--output', default='', help='default: <file>.recovered.mcap')
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--json', action='store_true', help='print JSON for scripting')
     p.set_defaults(func=cmd_recover)
 
     p = sub.add_parser('replay', help='republish a recording on its topics, on its sim time')
-    p.add_argument('file')
+    p.add_argument('file', help='the .mcap file')
     p.add_argument('--rate', type=finite_float, default=1.0, help='1 real speed, 2 twice as fast; 0 as fast as possible')
     p.add_argument('--fast', action='store_true', help='as fast as possible (--rate 0)')
-    p.add_argument('--topics', nargs='+', default=None, help='only these topics')
-    p.add_argument('--start', type=finite_float, default=None, help='s from the first message')
-    p.add_argument('--end', type=finite_float, default=None, help='s from the first message')
+    p.add_argument('--topics', nargs='+', default=None, help='only these topics (default: all)')
+    p.add_argument('--start', type=finite_float, default=None,
+                   help='s from the first message (default: the first message)')
+    p.add_argument('--end', type=finite_float, default=None,
+                   help='s from the first message (default: the last message)')
     p.add_argument('--no-clock', action='store_true', help='do not publish /clock')
     p.add_argument('--delay', type=finite_float, default=1.0, help='wall s for subscribers to match first')
     p.add_argument('--wait-subscribers', action='store_true',
@@ -262,21 +265,25 @@ def add_parsers(sub, finite_float):
     p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('analyze', help="the seed's tables 10.1-10.4 of a recording; two: side by side")
-    p.add_argument('files', nargs='+', metavar='FILE')
+    p.add_argument('files', nargs='+', metavar='FILE', help='one recording, or two to compare')
     p.add_argument('--labels', nargs='+', default=None, help='names of the runs (default: file names)')
-    p.add_argument('--plots', default='', help='write the PNG figures into this directory')
-    p.add_argument('--overwrite-plots', action='store_true')
+    p.add_argument('--plots', default='', metavar='DIR',
+                   help='write the PNG figures into this directory (default: no figures)')
+    p.add_argument('--overwrite-plots', action='store_true', help='replace existing PNG files')
     p.add_argument('--progress', action='store_true', help='progress bar even when not on a terminal')
-    p.add_argument('--config', default=None)
-    p.add_argument('--json', action='store_true')
+    p.add_argument('--config', default=None,
+                   help='robot description YAML (default: the shipped config/umis.yaml)')
+    p.add_argument('--json', action='store_true', help='print JSON for scripting')
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser('export', help='CSV of chosen signals of a recording, one row per cycle')
-    p.add_argument('file')
+    p.add_argument('file', help='the .mcap file')
     p.add_argument('-o', '--output', required=True, help='the .csv file (must not exist)')
     p.add_argument('--signals', default='position,desired,error,effort',
                    help='comma-separated: position, desired, velocity, error, error_rate, effort, true_position')
-    p.add_argument('--start', type=finite_float, default=None, help='from this sim time (s)')
-    p.add_argument('--end', type=finite_float, default=None, help='to this sim time (s)')
-    p.add_argument('--progress', action='store_true')
+    p.add_argument('--start', type=finite_float, default=None,
+                   help='from this sim time (s) (default: the first cycle)')
+    p.add_argument('--end', type=finite_float, default=None,
+                   help='to this sim time (s) (default: the last cycle)')
+    p.add_argument('--progress', action='store_true', help='progress bar even when not on a terminal')
     p.set_defaults(func=cmd_export)

@@ -48,7 +48,7 @@ def add_parser(sub):
     p.add_argument('--serial', action='store_true', help='no cluster: every run in this process')
     p.add_argument('--figure', default='max_x_deviation', help='the column the summary and the '
                    'plot show (default: max_x_deviation, table 9.1)')
-    p.add_argument('--plots', default='', metavar='DIR', help='write the plot(s) into DIR')
+    p.add_argument('--plots', default='', metavar='DIR', help='write the plot(s) into DIR (default: no plots)')
     p.add_argument('--dry-run', action='store_true', help='check the spec, count the runs, exit')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='the counts and the summary as JSON')

@@ -131,9 +131,26 @@ def default_record_dir(prefix: str) -> str:
     return os.path.join('recordings', time.strftime(f'{prefix}_%Y%m%d_%H%M%S'))
 
 
+def log_root(env=None) -> str:
+    """Where ROS puts logs, as rcl does: ``$ROS_LOG_DIR``, else ``$ROS_HOME/log``, else
+    ``~/.ros/log``."""
+    env = os.environ if env is None else env
+    if env.get('ROS_LOG_DIR'):
+        return os.path.expanduser(env['ROS_LOG_DIR'])
+    return os.path.join(os.path.expanduser(env.get('ROS_HOME') or '~/.ros'), 'log')
+
+
+def default_log_dir(command: str, env=None) -> str:
+    """A run's own log folder in :func:`log_root`: ``umis_<command>_<date>_<time>_<pid>``
+    (the pid: two runs started in the same second get two folders)."""
+    return os.path.join(log_root(env), time.strftime(f'umis_{command}_%Y%m%d_%H%M%S') + f'_{os.getpid()}')
+
+
 def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 1,
-         env=None, progress=print, record_dir: str = '', domain=None, network=None) -> dict:
-    """The four runs, each recorded into ``record_dir`` (``''``: not recorded)."""
+         env=None, progress=print, record_dir: str = '', domain=None, network=None,
+         log_dir: str = '') -> dict:
+    """The four runs, each recorded into ``record_dir`` (``''``: not recorded), each run's
+    logs in ``log_dir/<run>/`` (``''``: a temporary folder per run)."""
     if record_dir:
         os.makedirs(record_dir, exist_ok=True)
     base = GraphOptions(config=config, domain=domain, network=network)
@@ -154,6 +171,8 @@ def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 
         if record_dir:
             recordings[label] = os.path.join(record_dir, f'{label}.mcap')
             options = replace(options, record=recordings[label])
+        if log_dir:
+            options = replace(options, log_dir=os.path.join(log_dir, label))
         progress(f'[demo] {label}: starting the graph ...')
         r = run_move(options, 'reference', env=env)
         if r['state'] != 'succeeded':
