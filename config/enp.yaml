@@ -1,12 +1,12 @@
 # ENP 6R arm with a planar parallelogram at the shoulder (LCP laboratory, ENP Algiers): the
 # robot description.
 #
-# Source: seed 000 (Chakir, ENP 2002), see ../shared/spec/enp-arm-reference.md. Units are SI
+# Source: seed 000 (Chakir, ENP 2002), see docs/enp-figures.md. Units are SI
 # (m, kg, rad, s, N*m); angles in radians (degrees in comments).
 #   Structure: section 1.3, 2.2.3, fig. 2.3-2.7. DH table: combined table of section 2.2.3,
 #   modified DH (2.5), with its misprint a_{c-1} = L4 read as L2. Bodies: section 4.5.
 # The seed gives only L2 = L4 = 0.4 m (section 2.3.2) and six 0.6 kg gearmotors; every other
-# value is listed under `assumptions` with its reason (reference section 8).
+# value is listed under `assumptions` with its reason (docs/enp-figures.md section 6).
 #
 # Joints are the actuated joints q = (theta_1, theta_2, theta_3, theta_4, theta_5, theta_6):
 # motor 3 at the base turns the crank, so theta_3 is the forearm's absolute angle. The DH
@@ -112,7 +112,7 @@ joints:
 
 # Link i is attached to modified-DH frame i (R1, R2, Rc, R4, R5, R6 of section 4.5); centre
 # of mass and inertia about it in that frame. The bars are symmetric: diagonal inertias
-# (Ix, Iy, Iz) with axes parallel to the frame (section 1.3). Reference section 8.
+# (Ix, Iy, Iz) with axes parallel to the frame (section 1.3). docs/enp-figures.md section 6.
 links:
   - name: turret                    # body 1
     mass: 3.2
@@ -207,8 +207,8 @@ assumptions:
     reproduces the verdicts of the example (2.3.2) and keeps singularity 1 out of reach.
   joints.*.limits.min: >-
     Fig. 3.2 and 3.4 draw the stops without values. theta_1 +-170 deg ("nearly 360 deg"),
-    theta_2 20..160 deg, theta_4 +-180, theta_5 +-120, theta_6 +-180 deg (the reference
-    proposes +-270 for theta_6, more than the one turn a description allows). theta_3's
+    theta_2 20..160 deg, theta_4 +-180, theta_5 +-120, theta_6 +-180 deg (+-270 for theta_6
+    would be more than the one turn a description allows). theta_3's
     range -40..220 deg is the one theta_2 and alpha leave it.
   joints.*.limits.max: >-
     Same as joints.*.limits.min.
@@ -233,7 +233,7 @@ assumptions:
   links: >-
     The seed has no masses, centres of mass or inertias (4.5). Steel flat bars 30 x 6 mm
     (1.404 kg/m), motors 0.6 kg each (1.4): M1 on the base, M2, M3 on the turret, M4-M6 on
-    the forearm 0.05 m behind the elbow. Reference section 8.
+    the forearm 0.05 m behind the elbow. docs/enp-figures.md section 6.
   links.turret.inertia: >-
     Only Iz acts on the turret (it turns about the vertical axis 1); Ix = Iy = Iz is a
     placeholder that keeps the tensor valid.
@@ -251,4 +251,5 @@ assumptions:
     pole at 20 rad/s), for the emulator to run.
   gravity: >-
     The seed places the shoulder 0 at the base frame's origin; the shoulder's height above
-    the floor (0.3 m in the reference) is a base transform for the plant, not in this file.
+    the floor (0.3 m assumed, docs/enp-figures.md section 6) is a base transform for the
+    plant, not in this file.

@@ -2,7 +2,7 @@
 #
 # The one source of truth for the robot. The model, the URDF, the plant and the boards read
 # only this file. Units are SI (m, kg, rad, s, N*m); angles in radians (degrees in comments).
-# Source: seed 001 (Zanaboni, ETS 2009), see ../shared/spec/umis-reference.md.
+# Source: seed 001 (Zanaboni, ETS 2009); where each figure comes from: docs/umis-figures.md.
 #   DH table: eq. (3.5) and table of section 2.4 (standard DH, not Craig's modified DH).
 #   Links: annex VII / VIII. Limits: table 2.2. Drive train: annexes IV, X, XI.
 # Every value not taken from the seed is listed under `assumptions` with its reason; the

@@ -1,7 +1,7 @@
 # The seed's published results for UMIS (001, Zanaboni 2009), to compare runs against.
 # Golden values, not robot data: umis_control.analysis.SEED reads this file and the run
 # report prints it next to the emulator's figures. Units: rad, m, percent.
-# Source: ../shared/spec/umis-reference.md section 8 (tables 9.1, 10.1-10.4).
+# Source: seed 001 tables 9.1, 10.1-10.4 and section 3.4; docs/umis-figures.md section 8.
 
 table_10_1:                       # robot, computed torque: the move and its steady-state error
   initial: [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]

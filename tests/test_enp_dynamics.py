@@ -19,7 +19,7 @@ from umis_control.model.robot import RobotModel
 
 ENP_PATH = Path(__file__).resolve().parents[1] / 'config' / 'enp.yaml'
 L2 = L4 = 0.4           # m, seed 000 (2.3.2)
-L3 = 0.1                # m, the crank (reference section 8)
+L3 = 0.1                # m, the crank (docs/enp-figures.md section 6)
 G0 = 9.81
 ALPHA_STOP = math.radians(60.0)
 
@@ -148,7 +148,7 @@ def test_mass_matrix_is_the_lagrangian_one_of_all_eight_bodies(enp, rng):
 
 
 def test_gravity_is_du_dq_and_the_reference_closed_forms(enp, rng):
-    """Section 6 of the reference: dU/dtheta_i with the corrected sign; G(q) of section 9."""
+    """dU/dtheta_i with the corrected sign (docs/enp-figures.md section 5); G(q) of its section 7."""
     m3, ma, mc, m4, m5, m6 = 0.1404, 0.5616, 2.502, 0.25, 0.15, 0.10
     m2, Lc2, Lca, Lc3, Lc4, Lc5, Lc6 = 0.5616, 0.2, 0.2, 0.05, 0.0, 0.02, 0.03
     Lcc = 0.0153 / 2.502
@@ -203,7 +203,7 @@ def test_energy_balance_v_is_mdot_qd_minus_dt_dq(enp, rng):
 
 
 def test_loop_bodies_kinetic_energies_are_the_reference_closed_forms(enp, rng):
-    """T3 and Ta of reference section 6 (corrected), from the model's own energy."""
+    """T3 and Ta (docs/enp-figures.md section 5, corrected), from the model's own energy."""
     d = enp.description
     without_loop = RobotModel.from_description(dataclasses.replace(d, loop_bodies=()))
     crank, coupler = d.loop_bodies
@@ -225,7 +225,7 @@ def test_loop_bodies_kinetic_energies_are_the_reference_closed_forms(enp, rng):
 
 
 def test_motor_torques_of_the_chain_are_g_transpose_serial_torques(enp, rng):
-    """tau_m = G^T tau_s (reference section 1) for the chain's links, G = the coupling."""
+    """tau_m = G^T tau_s (docs/enp-figures.md section 1) for the chain's links, G = the coupling."""
     d = enp.description
     coupled = RobotModel.from_description(dataclasses.replace(d, loop_bodies=()))
     serial = RobotModel.from_description(dataclasses.replace(

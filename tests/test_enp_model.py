@@ -1,7 +1,7 @@
 """The ENP arm of seed 000: its description, direct and inverse models, Jacobian, singularities.
 
 Golden figures: seed 000 (L2 = L4 = 0.4 m, the example of section 2.3.2) and the
-verification figures of ../shared/spec/enp-arm-reference.md section 9. q are the actuated
+verification figures of docs/enp-figures.md section 7. q are the actuated
 joints (theta_1, theta_2, theta_3, theta_4, theta_5, theta_6), theta_3 the forearm's absolute
 angle; alpha = theta_3 - theta_2.
 """
@@ -25,7 +25,7 @@ from umis_control.model.parallelogram_ik import shoulder_solutions
 
 ENP_PATH = Path(__file__).resolve().parents[1] / 'config' / 'enp.yaml'
 L2 = L4 = 0.4                      # m, the seed's example (2.3.2)
-ALPHA_STOP = math.radians(60.0)    # theta_m, reference section 8
+ALPHA_STOP = math.radians(60.0)    # theta_m, docs/enp-figures.md section 6
 
 
 @pytest.fixture(scope='module')
