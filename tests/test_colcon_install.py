@@ -47,7 +47,7 @@ def _installed(ws: Path, command: str, cwd: Path) -> subprocess.CompletedProcess
     """Run ``command`` in bash after ``source install/setup.bash``, from ``cwd``."""
     script = f'source {ws}/install/setup.bash && cd {cwd} && {command}'
     return subprocess.run(['bash', '-c', script], env=_clean_env(cwd), capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=300)
 
 
 def test_the_install_holds_the_data_the_code_reads(workspace):
@@ -94,3 +94,18 @@ def test_installed_code_loads_the_installed_description(workspace, tmp_path):
     assert code.startswith(str(install / 'lib'))             # the installed code, not the source
     assert description == str(install / 'share' / 'umis' / 'config' / 'umis.yaml')
     assert seed == str(install / 'share' / 'umis' / 'config' / 'umis_seed_results.yaml')
+
+
+def test_installed_umis_up_runs_the_whole_graph(workspace, tmp_path):
+    """Every node executable of the install (started by `umis up` as `python -m`, with the
+    environment of install/setup.bash) loads the installed description and runs the move."""
+    install = workspace / 'install' / 'umis'
+    r = _installed(workspace, f'ROS_LOG_DIR={tmp_path}/ros_log {install}/lib/umis/umis up '
+                              '--no-record --json', tmp_path)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    assert result['state'] == 'succeeded'
+    logs = Path(result['logs'])
+    assert logs.parent == tmp_path / 'ros_log'
+    assert {'plant.log', 'controller.log', 'trajectory.log'} <= set(p.name for p in logs.iterdir())
+    assert not (tmp_path / 'recordings').exists()
