@@ -186,3 +186,35 @@ def test_up_bad_input_makes_no_log_folder(tmp_path, monkeypatch, capsys, fake_ru
     assert main(['up', '--record', str(existing)]) == 2
     assert main(['up', '--move', 'no_such_move']) == 2
     assert not (tmp_path / 'ros_log').exists() and 'options' not in fake_run
+
+
+def test_demo_logs_go_to_a_printed_folder(tmp_path, monkeypatch, capsys):
+    import umis_control.run as run
+    seen = {}
+
+    def demo(config, perturbation, seed, progress, record_dir, domain, network, log_dir):
+        seen['log_dir'] = log_dir
+        raise run.GraphError('stopped here by the test')
+
+    monkeypatch.setattr(run, 'demo', demo)
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'ros_log'))
+    assert main(['demo', '--no-record']) == 4
+    err = capsys.readouterr()[1]
+    assert os.path.dirname(seen['log_dir']) == str(tmp_path / 'ros_log')
+    assert os.path.basename(seen['log_dir']).startswith('umis_demo_')
+    assert f'[umis] logs: {seen["log_dir"]}' in err
+
+
+def test_demo_gives_each_run_its_own_log_folder(tmp_path, monkeypatch):
+    import umis_control.run as run
+    dirs = []
+
+    def run_move(options, move, env=None):
+        dirs.append(options.log_dir)
+        return {'state': 'succeeded', 'reason': '', 'real_time_factor': 1.0, 'record': None}
+
+    monkeypatch.setattr(run, 'run_move', run_move)
+    run.demo(log_dir=str(tmp_path), progress=lambda m: None)
+    assert dirs == [str(tmp_path / label) for label in
+                    ('computed_torque', 'independent_pid', 'table_9_1_response_time',
+                     'table_9_1_hand_tuned')]
