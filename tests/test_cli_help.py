@@ -218,3 +218,21 @@ def test_demo_gives_each_run_its_own_log_folder(tmp_path, monkeypatch):
     assert dirs == [str(tmp_path / label) for label in
                     ('computed_torque', 'independent_pid', 'table_9_1_response_time',
                      'table_9_1_hand_tuned')]
+
+
+def test_faults_work_dir_is_printed_and_bad_names_make_nothing(tmp_path, monkeypatch, capsys):
+    import umis_control.faults as faults
+    seen = {}
+
+    def run_catalogue(names, workdir, progress=None):
+        seen['workdir'] = workdir
+        return []
+
+    monkeypatch.setattr(faults, 'run_catalogue', run_catalogue)
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'ros_log'))
+    assert main(['faults', 'no_such_fault']) == 2
+    assert 'unknown fault' in capsys.readouterr()[1] and not (tmp_path / 'ros_log').exists()
+    assert main(['faults']) == 0
+    assert os.path.basename(seen['workdir']).startswith('umis_faults_')
+    assert os.path.dirname(seen['workdir']) == str(tmp_path / 'ros_log')
+    assert f'[umis] logs: {seen["workdir"]}' in capsys.readouterr()[1]

@@ -66,7 +66,7 @@ def _default_moves() -> str:
         return f'the description\'s named moves (cannot list them: {exc})'
 
 
-class HelpFormatter(argparse.HelpFormatter):
+class DefaultsHelpFormatter(argparse.HelpFormatter):
     """Every option's help states its default (unless it says it already, or the option is a
     flag) and, when a metavar hides them, its choices; ``{moves}`` lists the shipped moves."""
 
@@ -81,14 +81,13 @@ class HelpFormatter(argparse.HelpFormatter):
             text = text.replace('{moves}', _default_moves().replace('%', '%%'))
         if action.choices is not None and action.metavar is not None:
             text += ' (one of: ' + ', '.join(map(str, action.choices)).replace('%', '%%') + ')'
+        value = action.default
+        if isinstance(value, (list, tuple)):
+            value = ' '.join(map(str, value))
         if ((action.option_strings or action.nargs in ('?', '*'))
                 and not isinstance(action, _FLAGS) and not action.required
-                and 'default' not in text and action.default not in (None, '', argparse.SUPPRESS)):
-            value = action.default
-            if isinstance(value, (list, tuple)):
-                value = ' '.join(map(str, value))
-            text += f' (default: {value})'.replace('%', '%%') if '%' in str(value) \
-                else ' (default: %(default)s)'
+                and 'default' not in text and value not in (None, '', argparse.SUPPRESS)):
+            text += f' (default: {value})'.replace('%', '%%')
         return text
 
 
@@ -241,9 +240,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('up', help='start the whole graph, run a named move, shut down')
     p.add_argument('--move', default='reference', metavar='NAME',
                    help='a named move of the config (the shipped one has: {moves}; default: reference)')
-    p.add_argument('--law', default='computed_torque', choices=LAWS, help='the control law')
+    p.add_argument('--law', default='computed_torque', choices=LAWS,
+                   help='the control law: computed torque (7.2), with an integral term (7.4), '
+                        'or the independent per-axis PID baseline (10.4.3)')
     p.add_argument('--gains', default='hand_tuned', choices=GAINS,
-                   help='gain set: hand-tuned (9.6)-(9.7), triple pole (9.4), response time (9.5)')
+                   help='the gain set: hand-tuned (9.6)-(9.7), by natural frequency (7.3.1.1), '
+                        'by response time Tr (9.4)-(9.5)')
     p.add_argument('--friction-compensation', default='coulomb', choices=FRICTION_COMPENSATIONS,
                    help='friction the computed-torque law compensates')
     p.add_argument('--realtime', action='store_true', help='wall-clock paced instead of lockstep')
@@ -288,7 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
                                       'detection time, arm motion, final state and message')
     p.add_argument('names', nargs='*', metavar='FAULT', help='faults to run (default: all)')
     p.add_argument('--list', action='store_true', help='list the catalogue and exit')
-    p.add_argument('--work-dir', default='', help="where the runs' logs and recordings go (default: a temp dir)")
+    p.add_argument('--work-dir', default='', metavar='DIR',
+                   help="where the runs' logs and recordings go (default: umis_faults_<date>_<time>_<pid>/ "
+                        "in $ROS_LOG_DIR, else $ROS_HOME/log, else ~/.ros/log; printed at start)")
     _add_common(p)
     p.set_defaults(func=cmd_faults)
 
@@ -297,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_sweep import add_parser as add_sweep_parser
     add_sweep_parser(sub)
     for p in [parser, *sub.choices.values()]:     # every subcommand states its defaults
-        p.formatter_class = HelpFormatter
+        p.formatter_class = DefaultsHelpFormatter
     return parser
 
 
@@ -306,11 +310,11 @@ def _check_config(args):
     load_description(args.config)          # bad config: fails here, before any process starts
 
 
-def _log_dir(args, command: str) -> str:
+def _log_dir(args, command: str, option: str = 'log_dir') -> str:
     """The run's log folder (--log-dir, else one of its own under the ROS log folder), made
     and announced on stderr before anything starts."""
     from .run import default_log_dir
-    path = os.path.abspath(args.log_dir or default_log_dir(command))
+    path = os.path.abspath(getattr(args, option) or default_log_dir(command))
     os.makedirs(path, exist_ok=True)
     print(f'[umis] logs: {path}', file=sys.stderr, flush=True)
     return path
@@ -367,8 +371,12 @@ def cmd_faults(args) -> int:
         for c in CATALOGUE:
             print(f'{c.name:22s} {c.what}\n{"":22s}   promised: {c.expected}')
         return 0
+    unknown = sorted(set(args.names) - {c.name for c in CATALOGUE})
+    if unknown:                            # before anything is made
+        raise CliError(f'unknown fault {unknown[0]!r}; the catalogue: '
+                       f'{", ".join(c.name for c in CATALOGUE)}')
     try:
-        results = run_catalogue(args.names, args.work_dir,
+        results = run_catalogue(args.names, _log_dir(args, 'faults', 'work_dir'),
                                 progress=lambda m: print(m, file=sys.stderr, flush=True))
     except KeyError as exc:
         raise CliError(str(exc).strip('"')) from None

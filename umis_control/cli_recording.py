@@ -235,8 +235,8 @@ def add_parsers(sub, finite_float):
     p.add_argument('--exclude', default='', help='regular expression of topics not to record (default: none excluded)')
     p.add_argument('--compression', default='zstd', choices=['zstd', 'lz4', 'none'],
                    help='chunk compression')
-    p.add_argument('--split-size', type=finite_float, default=0.0, help='new file past this many MB')
-    p.add_argument('--split-duration', type=finite_float, default=0.0, help='new file every S s of log time')
+    p.add_argument('--split-size', type=finite_float, default=0.0, help='new file past this many MB (default: 0, never)')
+    p.add_argument('--split-duration', type=finite_float, default=0.0, help='new file every S s of log time (default: 0, never)')
     p.add_argument('--wall-time', action='store_true', help='log time from the wall clock, not /clock')
     p.add_argument('--report', default='', help='write the counts at exit to this JSON file (default: no report)')
     p.set_defaults(func=cmd_record)
