@@ -55,6 +55,7 @@ joints:
       reducer: Pittman GM9000 gearhead with a self-locking helical stage
       brake: true                   # self-locking: the joint holds unless its motor drives it
       encoder_counts_per_rev: 1000000   # 2000 counts per motor revolution * 500
+      rotor_inertia: 3.2e-6         # kg*m^2 at the motor: N^2 J_m = 0.8 kg*m^2 at the joint
     friction: &arm_friction
       coulomb_positive: 2.1         # N*m at the joint: 500 * 4.2e-3
       coulomb_negative: 2.1
@@ -91,6 +92,7 @@ joints:
       reducer: Pittman GM9000 gearhead
       brake: false
       encoder_counts_per_rev: 200000    # 2000 * 100
+      rotor_inertia: 3.2e-6         # N^2 J_m = 0.032 kg*m^2
     friction: &wrist_friction
       coulomb_positive: 0.42
       coulomb_negative: 0.42
@@ -225,6 +227,12 @@ assumptions:
     The seed names Pittman GM8000/9000/14900 gearmotors [22]; the 9000 series is assumed.
   joints.*.drive.brake: >-
     Axes 1-3 are self-locking (annex A1, efficiency below 0.5): they hold like a brake.
+  joints.*.drive.rotor_inertia: >-
+    Not in the seed. Pittman 9233S013 (outside the seed): J_m = 3.2e-6 kg*m^2; reflected
+    N^2 J_m = 0.8 kg*m^2 on axes 1-3, 0.032 on the wrist, more than the links themselves
+    (reference section 8). The model takes it diagonal in the motors' coordinates, its
+    gyroscopic coupling with the body that carries the motor (N J_m, 500 times smaller)
+    neglected; the plant gears a rotor on the base 1:1 to each motor's joint, the same term.
   joints.*.drive.encoder_counts_per_rev: >-
     Not in the seed: a 500 CPR quadrature encoder per motor (2000 counts), times the ratio.
   joints.*.friction: >-

@@ -78,11 +78,28 @@ def test_the_secondary_chain_closes_the_loop(rng):
         assert np.allclose(closed, frames[2], rtol=0.0, atol=1e-15)
 
 
+# The body each motor turns alone, in _inertial's order (links 1, 2, c, 4, 5, 6, crank 3,
+# coupler a): motor 3 turns the crank. Its rotor, N^2 J_m about that body's z (the seed's
+# frames put each joint's axis on z), turns with it.
+ROTOR_BODY = {0: 0, 1: 1, 2: 6, 3: 3, 4: 4, 5: 5}
+
+
 def _inertial(enp: RobotModel):
     d = enp.description
     bodies = list(d.links) + [next(b for b in d.loop_bodies if b.name == n)
                               for n in ('crank', 'coupler')]
-    return [(b.mass, np.array(b.center_of_mass), np.array(b.inertia)) for b in bodies]
+    out = [(b.mass, np.array(b.center_of_mass), np.array(b.inertia)) for b in bodies]
+    for motor, k in ROTOR_BODY.items():
+        drive = d.joints[motor].drive
+        out[k][2][2, 2] += drive.ratio ** 2 * drive.rotor_inertia
+    return out
+
+
+def without_rotors(description):
+    """The description with no rotor inertia on any drive (the bodies alone)."""
+    return dataclasses.replace(description, joints=tuple(
+        dataclasses.replace(j, drive=dataclasses.replace(j.drive, rotor_inertia=0.0))
+        for j in description.joints))
 
 
 def _body_jacobians(enp, q, h=1e-20):
@@ -203,8 +220,10 @@ def test_energy_balance_v_is_mdot_qd_minus_dt_dq(enp, rng):
 
 
 def test_loop_bodies_kinetic_energies_are_the_reference_closed_forms(enp, rng):
-    """T3 and Ta of reference section 6 (corrected), from the model's own energy."""
-    d = enp.description
+    """T3 and Ta of reference section 6 (corrected), from the model's own energy (the bodies
+    alone: the crank's rotor is not in the seed's T3)."""
+    d = without_rotors(enp.description)
+    enp = RobotModel.from_description(d)
     without_loop = RobotModel.from_description(dataclasses.replace(d, loop_bodies=()))
     crank, coupler = d.loop_bodies
     I3, Ia = np.diag(crank.inertia), np.diag(coupler.inertia)
@@ -225,8 +244,9 @@ def test_loop_bodies_kinetic_energies_are_the_reference_closed_forms(enp, rng):
 
 
 def test_motor_torques_of_the_chain_are_g_transpose_serial_torques(enp, rng):
-    """tau_m = G^T tau_s (reference section 1) for the chain's links, G = the coupling."""
-    d = enp.description
+    """tau_m = G^T tau_s (reference section 1) for the chain's links, G = the coupling (the
+    bodies alone: the rotors turn with the motors' joints, not the chain's)."""
+    d = without_rotors(enp.description)
     coupled = RobotModel.from_description(dataclasses.replace(d, loop_bodies=()))
     serial = RobotModel.from_description(dataclasses.replace(
         d, loop_bodies=(), kinematics=dataclasses.replace(d.kinematics, coupling=())))
@@ -246,3 +266,43 @@ def test_a_perturbation_scales_the_loop_bodies_too(enp):
     for before, after in zip(d.links + d.loop_bodies, perturbed.links + perturbed.loop_bodies):
         assert 0.9 <= after.mass / before.mass <= 1.1 and after.mass != before.mass
         assert after.center_of_mass == before.center_of_mass
+
+
+def test_the_rotors_reflected_inertia_is_n_squared_jm_on_the_arms_axes(enp, rng):
+    """The rotors (0.8 kg*m^2 on axes 1-3, 0.032 on the wrist, reference section 8) ride on the
+    bodies their motors turn. Axes 1-3's bodies (turret, upper arm, crank) turn along their axis
+    at their joint's rate alone (each axis perpendicular to axis 1): their rotors add exactly
+    diag(N^2 J_m) to M. The wrist's rotors add N^2 J_m (w . u)^2 with the body's full rate
+    along its axis (in the Lagrangian mass matrix of the test above)."""
+    d = enp.description
+    reflected = [j.drive.ratio ** 2 * j.drive.rotor_inertia for j in d.joints]
+    assert reflected == pytest.approx([0.8, 0.8, 0.8, 0.032, 0.032, 0.032], rel=1e-12)
+    bare = RobotModel.from_description(without_rotors(d))
+    arm_only = RobotModel.from_description(dataclasses.replace(d, joints=tuple(
+        j if i < 3 else dataclasses.replace(j, drive=dataclasses.replace(j.drive, rotor_inertia=0.0))
+        for i, j in enumerate(d.joints))))
+    for _ in range(30):
+        q = rng.uniform(-math.pi, math.pi, 6)
+        added = mass_matrix(arm_only, q) - mass_matrix(bare, q)
+        assert np.allclose(added, np.diag(reflected[:3] + [0.0] * 3), rtol=0.0, atol=1e-13)
+        assert np.all(np.diag(mass_matrix(enp, q) - mass_matrix(bare, q)) >= np.array(reflected) - 1e-13)
+
+
+def test_compiled_inverse_dynamics_is_the_pure_reference(enp, rng):
+    """The compiled kernel (the public functions, the workspace) against the pure numpy
+    reference (coupled_dynamics), with gravity and without, 200 states: measured 6e-16."""
+    from umis_control.model import DynamicsWorkspace
+    from umis_control.model.coupled_dynamics import coupled_inverse_dynamics, coupled_mass_matrix
+    workspace = DynamicsWorkspace(enp)
+    worst = 0.0
+    for k in range(200):
+        q, qd, qdd = rng.uniform(-math.pi, math.pi, 6), rng.uniform(-3, 3, 6), rng.uniform(-20, 20, 6)
+        gravity = k % 2 == 0
+        reference = coupled_inverse_dynamics(enp, q, qd, qdd, gravity)
+        for tau in (inverse_dynamics(enp, q, qd, qdd, gravity),
+                    *((workspace.inverse_dynamics(q, qd, qdd),) if gravity else ())):
+            worst = max(worst, float(np.max(np.abs(tau - reference)) / np.max(np.abs(reference))))
+        M = mass_matrix(enp, q)
+        assert np.allclose(M, coupled_mass_matrix(enp, q), rtol=0.0, atol=1e-14)
+        assert np.array_equal(M, M.T)
+    assert worst < 1e-13

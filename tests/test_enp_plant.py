@@ -100,11 +100,14 @@ def test_pybullet_reads_every_bodys_mass_and_inertia(enp):
     try:
         names = {pybullet.getJointInfo(plant.body, i, physicsClientId=plant.client)[12].decode(): i
                  for i in range(pybullet.getNumJoints(plant.body, physicsClientId=plant.client))}
+        rotors = dict(plant.closed_chain.tree.rotors)       # N^2 J_m about the motor's axis
+        assert sorted(rotors) == ['crank', 'turret', 'upper_arm', 'wrist_4', 'wrist_5', 'wrist_6']
         for body in enp.description.links + enp.description.loop_bodies:
             info = pybullet.getDynamicsInfo(plant.body, names[body.name],
                                             physicsClientId=plant.client)
             assert info[0] == pytest.approx(body.mass)
-            assert np.sort(info[2]) == pytest.approx(np.sort(np.diag(body.inertia)), rel=1e-6)
+            expected = np.array(body.inertia) + rotors.get(body.name, np.zeros((3, 3)))
+            assert np.sort(info[2]) == pytest.approx(np.sort(np.diag(expected)), rel=1e-6)
             assert info[3] == pytest.approx(body.center_of_mass, abs=1e-12)
     finally:
         plant.close()
@@ -138,8 +141,9 @@ def random_case(enp, rng):
 
 
 def test_closed_chain_accelerations_are_the_models_on_200_states(enp, rng):
-    """Gravity on, no friction, the plant's own step (2 kHz). Measured: max 1.7e-9 (median
-    2.3e-10) relative, the issue asked 1e-6. What is left is the pin's Baumgarte term (erp
+    """Gravity on, no friction, the plant's own step (2 kHz). Measured: max 4.1e-9 (median
+    4.0e-10) relative, the issue asked 1e-6 (1000 solver sweeps at most: 5e-5 on one state,
+    the rotors' inertia slows the solver). What is left is the pin's Baumgarte term (erp
     0.2 of a round-off gap of 1e-16 m, over dt^2: about 1e-9 rad/s^2) and the solver's
     tolerance; with erp 0 and 200 full sweeps it is 1e-11."""
     plant = Plant(enp.description, PlantOptions(friction=False))
@@ -150,7 +154,7 @@ def test_closed_chain_accelerations_are_the_models_on_200_states(enp, rng):
             a, s1 = measured_accelerations(plant, q, qd, tau)
             worst = max(worst, relative_error(a, forward_dynamics(enp, s1.positions,
                                                                   s1.velocities, tau)))
-            assert plant.closure_error() < 1e-12
+            assert plant.closure_error() < 1e-10
     finally:
         plant.close()
     assert worst < 1e-8
@@ -158,10 +162,10 @@ def test_closed_chain_accelerations_are_the_models_on_200_states(enp, rng):
 
 def test_with_friction_the_accelerations_are_the_models_with_its_friction(enp, rng):
     """Each motor's friction (5.19) is its velocity motor's force bound c + mu |qd|; while the
-    joint slides the solver applies exactly that. At 2 kHz the light wrist (4.5e-5 kg*m^2
-    about axis 6, 0.42 N*m of friction) stops within one period, as it should: the model's
-    sliding friction no longer applies, so the step is 10 us here. Measured: max 2.5e-9."""
-    plant = Plant(enp.description, PlantOptions(time_step=1e-5))
+    joint slides the solver applies exactly that, at the plant's own 2 kHz: with its rotor
+    (0.032 kg*m^2) no wrist axis stops within a period (without, the 4.5e-5 kg*m^2 of axis 6
+    under 0.42 N*m did, and the step had to be 10 us)."""
+    plant = Plant(enp.description, PlantOptions())
     try:
         worst = 0.0
         for _ in range(50):
@@ -214,11 +218,12 @@ def free_run_energy_drift(enp, time_step: float):
 
 
 def test_the_free_closed_chain_keeps_its_energy_and_stays_closed(enp):
-    """Measured: 8.0e-5 of E_0 at 2 kHz, 4.0e-5 at 4 kHz (semi-implicit Euler's first-order
-    energy error, bounded, no drift of the loop's making); pin gap 2e-15 m."""
+    """Measured: 5.4e-4 of E_0 at 2 kHz, 2.7e-4 at 4 kHz (semi-implicit Euler's first-order
+    energy error, bounded, no drift of the loop's making; 8e-5 before the rotors, whose
+    0.8 kg*m^2 hold most of E_0); pin gap 8e-15 m."""
     drift, gap = free_run_energy_drift(enp, 0.0005)
     half_step_drift, _ = free_run_energy_drift(enp, 0.00025)
-    assert drift < 1.2e-4
+    assert drift < 8e-4
     assert 0.45 < half_step_drift / drift < 0.55      # first order in the step: the integrator's
     assert gap < 1e-12
 
@@ -235,7 +240,7 @@ def test_with_gravity_the_driven_loop_stays_closed(enp, rng):
         worst = 0.0
         for k in range(2000):
             t = k * plant.options.time_step
-            s = plant.step(hold + 2.5 * np.sin(3.0 * t + np.arange(6))
+            s = plant.step(hold + 3.0 * np.sin(3.0 * t + np.arange(6))
                            * np.array([1, 1, 1, 0.05, 0.05, 0.05]))
             if k % 50 == 0:
                 worst = max(worst, plant.closure_error())
@@ -246,9 +251,11 @@ def test_with_gravity_the_driven_loop_stays_closed(enp, rng):
     assert worst < 1e-9
 
 
-def hold_drift(enp, q0, friction: bool, duration: float = 2.0) -> np.ndarray:
-    """max |q - q_0| (rad) every 0.25 s while the constant G(q_0) alone holds the arm."""
-    plant = Plant(enp.description, PlantOptions(initial_positions=q0, friction=friction))
+def hold_drift(enp, q0, friction: bool, duration: float = 2.0, start=None) -> np.ndarray:
+    """max |q - q_0| (rad) every 0.25 s while the constant G(q_0) alone holds the arm
+    (started at ``start``, default q_0)."""
+    plant = Plant(enp.description, PlantOptions(
+        initial_positions=tuple(q0 if start is None else start), friction=friction))
     try:
         tau = gravity_torque(enp, q0)
         drift = []
@@ -271,18 +278,21 @@ def test_the_plant_holds_under_the_models_gravity_torque(enp, rng, pose, frictio
     assert hold_drift(enp, q0, friction).max() < 1e-6
 
 
-def test_unheld_by_friction_an_upright_wrist_leaves_as_the_model_linearised_says(enp):
-    """Without friction, verification_4 is an unstable equilibrium (wrist 5 upright, 60 deg):
-    the round-off (1e-16) grows as exp(lambda t), lambda^2 the largest eigenvalue of
-    -M^-1 dG/dq (16.2 /s), to 0.06 rad in 2 s. No plant holds that within 1e-3 rad; this
-    one leaves at the model's rate (measured 16.17 /s)."""
+def test_unheld_by_friction_the_arm_leaves_as_the_model_linearised_says(enp):
+    """Without friction, verification_4 is an unstable equilibrium: started 1e-7 rad along the
+    unstable eigenvector of -M^-1 dG/dq (the upper arm falling, axis 2 mostly), the arm leaves
+    as exp(lambda t), lambda^2 its eigenvalue (3.21 /s with the rotors' 0.8 kg*m^2; 16.2 /s
+    before them, the wrist leaving first). Measured 3.205 /s from 1 s to 2 s."""
     q0 = np.array(enp.description.pose('verification_4'))
     h = 1e-6
     dG = np.array([(gravity_torque(enp, q0 + e) - gravity_torque(enp, q0 - e)) / (2 * h)
                    for e in np.eye(6) * h]).T
-    rate = math.sqrt(max(np.linalg.eigvals(np.linalg.solve(mass_matrix(enp, q0), -dG)).real))
-    drift = hold_drift(enp, q0, friction=False)
-    measured = math.log(drift[5] / drift[3]) / 0.5               # 1.0 s to 1.5 s
+    values, vectors = np.linalg.eig(np.linalg.solve(mass_matrix(enp, q0), -dG))
+    k = int(np.argmax(values.real))
+    rate = math.sqrt(values.real[k])
+    direction = vectors[:, k].real / np.max(np.abs(vectors[:, k].real))
+    drift = hold_drift(enp, q0, friction=False, start=q0 + 1e-7 * direction)
+    measured = math.log(drift[7] / drift[3]) / 1.0               # 1.0 s to 2.0 s
     assert measured == pytest.approx(rate, rel=0.01)
 
 
@@ -294,8 +304,10 @@ def test_the_passive_elbow_stops_at_its_stop(enp):
     try:
         for _ in range(4000):
             s = plant.step(push)
-        assert s.positions[2] - s.positions[1] == pytest.approx(-ALPHA_STOP, abs=1e-3)
-        assert abs(s.velocities[2] - s.velocities[1]) < 1e-3
+        assert s.positions[2] - s.positions[1] == pytest.approx(-ALPHA_STOP, abs=1e-4)
+        # what is left is the stop motor's return speed at its penetration (measured 4e-5 rad
+        # at 50 /s: 2e-3 rad/s reported, the position stays)
+        assert abs(s.velocities[2] - s.velocities[1]) < 3e-3
         assert plant.closure_error() < 1e-8
     finally:
         plant.close()

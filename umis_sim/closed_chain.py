@@ -11,10 +11,15 @@ the pin's velocity-level constraint has no curvature term along the motion: semi
 Euler keeps the loop closed to round-off (1e-16 m), and the Baumgarte term (:data:`LOOP_ERP`)
 only mops up what a stop's impact or the solver's tolerance leaves. The
 constraint solver runs to convergence (:data:`SOLVER_ITERATIONS`, :data:`SOLVER_RESIDUAL`),
-so that the constrained accelerations are the model's to 1e-9 rather than to the solver's
+(a drive's rotor, N^2 J_m about its joint's axis, is added to the principal inertia of the
+body its motor turns, as the model carries it), so that the constrained accelerations are the
+model's to 1e-9 rather than to the solver's
 default tolerance (tests/test_enp_plant.py). Holding still is what converges slowest (the
-pin and the motors' stiction): 500 sweeps leave a creep of 5e-9 rad/s (200: 5e-6 rad/s),
-for about 0.3 ms a step at rest, 0.04 ms moving.
+pin and the motors' stiction): 500 sweeps leave a creep of 5e-9 rad/s (200: 5e-6 rad/s).
+The rotors (0.8 kg*m^2 on the crank, beside a 0.56 kg coupler) slow the sweeps' convergence
+on fast states: 1000 sweeps left 5e-5 of relative acceleration error on one of 200 random
+states, 2000 leave 4e-9; a step costs about 0.35 ms at rest or moving as a move does
+(the cap binds only on such states).
 """
 from __future__ import annotations
 
@@ -30,7 +35,7 @@ from umis_control.model.urdf_loop import LoopTree, loop_tree
 __all__ = ['ClosedChain', 'load_closed_chain', 'SOLVER_ITERATIONS', 'SOLVER_RESIDUAL', 'LOOP_ERP',
            'PIN_MAX_FORCE']
 
-SOLVER_ITERATIONS = 500     # Gauss-Seidel sweeps per step at most
+SOLVER_ITERATIONS = 2000    # Gauss-Seidel sweeps per step at most
 SOLVER_RESIDUAL = 1e-24     # (N*s)^2: stop sweeping below; stiction converges slowest
 LOOP_ERP = 0.2              # share of the loop's position error corrected per step (Baumgarte)
 PIN_MAX_FORCE = 1.0e9       # N: a pin, not a limited force (the default is 500 N)
@@ -70,6 +75,18 @@ def _in_inertial_frame(pb, client: int, body: int, link: int, point) -> list:
     return (R.T @ (np.asarray(point) - np.array(info[3]))).tolist()
 
 
+def _add_rotor(pb, client: int, body: int, link: int, name: str, rotor: np.ndarray):
+    """A drive's rotor (N^2 J_m u u^T in the link's frame) added to the link's principal
+    inertias (``changeDynamics``: the URDF reader would have refused the sum's tensor)."""
+    info = pb.getDynamicsInfo(body, link, physicsClientId=client)
+    R = np.array(pb.getMatrixFromQuaternion(info[4])).reshape(3, 3)    # principal axes
+    added = R.T @ rotor @ R
+    if np.max(np.abs(added - np.diag(np.diag(added)))) > 1e-12 * np.max(np.abs(added)):
+        raise ValueError(f'link {name}: its rotor\'s axis is not a principal axis of its inertia')
+    pb.changeDynamics(body, link, localInertiaDiagonal=(np.array(info[2]) + np.diag(added)).tolist(),
+                      physicsClientId=client)
+
+
 def load_closed_chain(pb, client: int, description: RobotDescription,
                       payload_mass: float) -> ClosedChain:
     """Load the tree, close its loop, set the solver; joints' motors and damping untouched."""
@@ -102,6 +119,8 @@ def load_closed_chain(pb, client: int, description: RobotDescription,
             physicsClientId=client)
         pb.changeConstraint(cid, maxForce=PIN_MAX_FORCE, physicsClientId=client)
         pins.append(cid)
+    for link, rotor in tree.rotors:
+        _add_rotor(pb, client, body, link_index[link], link, rotor)
     pb.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS,
                                  solverResidualThreshold=SOLVER_RESIDUAL, erp=LOOP_ERP,
                                  physicsClientId=client)

@@ -94,6 +94,9 @@ class Plant:
                        for j in self.description.joints])
         self._friction = fr if options.friction else np.zeros_like(fr)
 
+        if not description.loop_bodies and any(j.drive.rotor_inertia for j in description.joints):
+            raise ValueError(f'{description.source}: joints.*.drive.rotor_inertia: the serial '
+                             'plant has no rotors (only a closed-loop arm\'s plant gears them)')
         self.client = pybullet.connect(pybullet.DIRECT)
         chain = None
         if not self.description.loop_bodies:

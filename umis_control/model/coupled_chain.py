@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from .description_records import DHConvention
+from .errors import ModelError
 from .robot import RobotModel
 
 __all__ = ['ChainMotion', 'chain_tree', 'chain_motion', 'chain_frames', 'serial_coordinates',
@@ -63,6 +64,12 @@ class _Body:
     mass: float
     center_of_mass: np.ndarray       # in that frame (m)
     inertia: np.ndarray              # about the centre of mass, in that frame (kg*m^2)
+    rotor: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))  # N^2 J_m u u^T, u the axis
+
+    @property
+    def total_inertia(self) -> np.ndarray:
+        """The body's and its rotor's inertia (kg*m^2): what the dynamics take."""
+        return self.inertia + self.rotor
 
 
 @dataclass(frozen=True)
@@ -107,12 +114,43 @@ def chain_tree(model: RobotModel) -> ChainTree:
             parent = len(steps) - 1
         bodies.append(_Body(parent, body.mass, np.array(body.center_of_mass),
                             np.array(body.inertia)))
+    bodies = _with_rotors(model, steps, bodies)
     chain = steps[:model.dof]
     tree = ChainTree(tuple(steps), tuple(bodies),
                      tuple(_homogeneous(s.pre_rotation, s.pre_translation) for s in chain),
                      tuple(_homogeneous(s.post_rotation, s.post_translation) for s in chain))
     _TREES[model] = tree
     return tree
+
+
+def _with_rotors(model: RobotModel, steps: list, bodies: list) -> list:
+    """Each drive's rotor (``drive.rotor_inertia`` J_m, ratio N) on the body its motor turns
+    alone (the first step whose angle is q_j, coefficients e_j: the DH link, or seed 000's
+    crank), about that joint's axis u: N^2 J_m u u^T, the rotor reflected to the joint and
+    turning with that body. The kinetic energy 1/2 N^2 J_m (w . u)^2 is 1/2 N^2 J_m qd_j^2
+    when the body's rate along its axis is qd_j alone (axes perpendicular to every axis before
+    them); otherwise its cross terms are N times the real rotor's (N J_m)."""
+    reflected = model.reflected_inertia
+    if reflected is None or not reflected.any():
+        return bodies
+    carried = {b.step: i for i, b in enumerate(bodies)}
+    out = list(bodies)
+    for j, inertia in enumerate(reflected):
+        if inertia <= 0.0:
+            continue
+        unit = np.zeros(model.dof)
+        unit[j] = 1.0
+        k = next((k for k, s in enumerate(steps) if k in carried
+                  and np.array_equal(s.coefficients, unit)), None)
+        if k is None:
+            raise ModelError(f'{model.description.source}: joints.{model.joint_names[j]}.drive.'
+                             'rotor_inertia: no body turns with this motor alone (a joint '
+                             'whose angle is this motor\'s q) to carry the rotor')
+        u = steps[k].post_rotation.T @ np.array([0.0, 0.0, 1.0])   # the axis, in the body's frame
+        b = out[carried[k]]
+        out[carried[k]] = _Body(b.step, b.mass, b.center_of_mass, b.inertia,
+                                inertia * np.outer(u, u))
+    return out
 
 
 class ChainMotion(NamedTuple):

@@ -8,10 +8,15 @@ body's Newton-Euler wrench at its centre of mass, mapped by its Jacobians with r
     tau = sum_b  Jv_b^T m_b (a_b - g) + Jw_b^T (I_b wd_b + w_b x I_b w_b),
     M   = sum_b  m_b Jv_b^T Jv_b + Jw_b^T I_b Jw_b,
 
-with I_b = R_b I_b' R_b^T in the base frame. This is the Lagrange model the seed sets out
+with I_b = R_b I_b' R_b^T in the base frame; a body its motor turns alone carries that drive's
+rotor, N^2 J_m about the joint's axis (``drive.rotor_inertia``,
+:func:`~umis_control.model.coupled_chain.chain_tree`). This is the Lagrange model the seed sets out
 (4.1)-(4.9) with tau = M qdd + h + dU/dq (the sign of its Q_i corrected, reference 6), and,
 for a serial standard-DH arm with G = I, the same numbers as Newton-Euler (5.3)-(5.13).
 Because the coupling is linear, tau = G^T tau_s holds for the chain's own links.
+
+This is the reference, pure numpy (about 2.5 ms a call); :mod:`_coupled_kernels` compiles the
+same sums for the hot path (the public functions of :mod:`dynamics` call it).
 """
 from __future__ import annotations
 
@@ -35,7 +40,7 @@ def _bodies(model: RobotModel, motion):
         Jw = motion.angular_jacobian[k]
         Jv = motion.linear_jacobian[k] + np.cross(Jw.T, r).T
         a = motion.acceleration[k] + np.cross(wd, r) + np.cross(w, np.cross(w, r))
-        yield (body.mass, motion.origin[k] + r, Jv, Jw, R @ body.inertia @ R.T, w, wd, a)
+        yield (body.mass, motion.origin[k] + r, Jv, Jw, R @ body.total_inertia @ R.T, w, wd, a)
 
 
 def coupled_inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.ndarray:

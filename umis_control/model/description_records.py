@@ -81,6 +81,7 @@ class Drive:
     brake: bool
     encoder_counts_per_rev: int
     motor: Optional[Motor]
+    rotor_inertia: float = 0.0       # kg*m^2, the motor's rotor (and what turns with it), motor side
 
 
 @dataclass(frozen=True)

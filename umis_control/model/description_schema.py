@@ -386,7 +386,7 @@ def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
 
     dk = f'{key}.drive'
     d = r.mapping(j['drive'], dk, {'ratio', 'reducer', 'brake', 'encoder_counts_per_rev'},
-                  {'motor'})
+                  {'motor', 'rotor_inertia'})
     motor = None
     if d.get('motor') is not None:
         mk = f'{dk}.motor'
@@ -401,7 +401,10 @@ def _parse_joint(r: _Reader, raw: Any, key: str) -> Joint:
                   brake=r.boolean(d['brake'], f'{dk}.brake'),
                   encoder_counts_per_rev=r.integer(d['encoder_counts_per_rev'],
                                                    f'{dk}.encoder_counts_per_rev'),
-                  motor=motor)
+                  motor=motor,
+                  rotor_inertia=(0.0 if d.get('rotor_inertia') is None else
+                                 r.number(d['rotor_inertia'], f'{dk}.rotor_inertia',
+                                          non_negative=True)))
 
     fk = f'{key}.friction'
     names = ('coulomb_positive', 'coulomb_negative', 'viscous_positive', 'viscous_negative')

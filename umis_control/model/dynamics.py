@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels, coupled_dynamics
+from . import _coupled_kernels, _kernels, coupled_dynamics
 from .kinematics import forward_kinematics
 from .robot import RobotModel, check_joint_vector
 
@@ -35,7 +35,8 @@ def inverse_dynamics(model: RobotModel, q, qd, qdd, gravity: bool = True) -> np.
     qd = check_joint_vector(model, qd, 'qd')
     qdd = check_joint_vector(model, qdd, 'qdd')
     if not model.is_standard_serial:        # actuated joints' torques, loop bodies included
-        return coupled_dynamics.coupled_inverse_dynamics(model, q, qd, qdd, gravity)
+        return _coupled_kernels.tree_arrays(model).rnea(q, qd, qdd,
+                                                        base_acceleration(model, gravity))
     return _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                          model.center_of_mass, model.inertia, q, qd, qdd,
                          base_acceleration(model, gravity))
@@ -64,7 +65,7 @@ def mass_matrix(model: RobotModel, q) -> np.ndarray:
     """M(q), symmetric positive definite (dof x dof)."""
     q = check_joint_vector(model, q, 'q')
     if not model.is_standard_serial:
-        return coupled_dynamics.coupled_mass_matrix(model, q)
+        return _coupled_kernels.tree_arrays(model).mass_matrix(q)
     return _kernels.mass_matrix(model.alpha, model.a, model.d, model.mass,
                                 model.center_of_mass, model.inertia, q)
 
@@ -115,8 +116,8 @@ def forward_dynamics(model: RobotModel, q, qd, tau, gravity: bool = True,
     q = check_joint_vector(model, q, 'q')
     qd = check_joint_vector(model, qd, 'qd')
     if not model.is_standard_serial:
-        bias = coupled_dynamics.coupled_inverse_dynamics(model, q, qd, np.zeros(model.dof),
-                                                         gravity)
+        bias = _coupled_kernels.tree_arrays(model).rnea(q, qd, np.zeros(model.dof),
+                                                        base_acceleration(model, gravity))
     else:
         bias = _kernels.rnea(model.alpha, model.a, model.d, model.mass,
                              model.center_of_mass, model.inertia, q, qd, np.zeros(model.dof),
@@ -181,8 +182,13 @@ class DynamicsWorkspace:
 
 
 class _CoupledDynamicsWorkspace(DynamicsWorkspace):
-    """The workspace of a coupled chain (:mod:`coupled_dynamics`): the same interface."""
-    __slots__ = ()
+    """The workspace of a coupled chain: the same interface, the compiled tree kernel
+    (:mod:`_coupled_kernels`; :mod:`coupled_dynamics` is its pure reference)."""
+    __slots__ = ('_tree',)
+
+    def __init__(self, model: RobotModel):
+        super().__init__(model)
+        self._tree = _coupled_kernels.tree_arrays(model)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        return coupled_dynamics.coupled_inverse_dynamics(self.model, q, qd, qdd, True)
+        return self._tree.rnea(q, qd, qdd, self.gravity_base_acceleration)

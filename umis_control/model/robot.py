@@ -53,6 +53,7 @@ class RobotModel:
     friction_coefficients: np.ndarray = field(repr=False)
     coupling: np.ndarray = None               # G in q_s = G q (dof x dof); the DH rows take q_s
     is_standard_serial: bool = True           # standard DH, G = I, no loop bodies: the kernels
+    reflected_inertia: np.ndarray = None      # N^2 J_m per actuated joint (kg*m^2), the rotors
 
     @classmethod
     def from_description(cls, description: RobotDescription) -> 'RobotModel':
@@ -77,6 +78,9 @@ class RobotModel:
             effort_limits=description.effort_limits(),
             velocity_limits=description.velocity_limits(),
             friction_coefficients=friction,
+            # a drive's rotor J_m turns N times faster than its joint: N^2 J_m at the joint
+            reflected_inertia=np.array([j.drive.ratio ** 2 * j.drive.rotor_inertia
+                                        for j in joints]),
         )
         structure = description.kinematics
         arrays['coupling'] = (np.array(structure.coupling, dtype=float) if structure.coupling
@@ -84,7 +88,8 @@ class RobotModel:
         for value in arrays.values():
             value.setflags(write=False)
         standard = (structure.convention is DHConvention.STANDARD
-                    and not structure.coupling and not description.loop_bodies)
+                    and not structure.coupling and not description.loop_bodies
+                    and not arrays['reflected_inertia'].any())
         return cls(description=description, is_standard_serial=standard, **arrays)
 
     @property

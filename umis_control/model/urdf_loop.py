@@ -17,6 +17,9 @@ tree of revolute steps whose angles are linear in the actuated joints q
   with a link of the chain for every q, a point their common ancestor does not hold (the
   coupler's free end b, on the forearm): found from the model's kinematics, checked to 1e-9 m.
   URDF cannot close a loop, so the closure is returned for the simulator's constraint.
+A drive's rotor (``drive.rotor_inertia``, N^2 J_m about the axis of the body its motor turns)
+is not in the file either (with it a thin body's tensor fails the triangle inequality URDF
+readers check): ``rotors`` says which links carry which, for the simulator to add.
 
 Each step's frame is a link named after the body it carries (the description's link and loop
 body names, with their inertial data as given, in that frame); a revolute joint's child is a
@@ -73,6 +76,7 @@ class LoopTree:
     closures: tuple                  # LoopClosure
     steps: tuple                     # the model's chain tree steps
     step_joints: tuple               # per step, the index in ``joints`` of the joint turning it
+    rotors: tuple = ()               # (link, rotor inertia 3x3 in its frame): for the simulator
 
     @property
     def motor_joint_names(self) -> list:
@@ -300,5 +304,6 @@ def loop_tree(description: RobotDescription, payload_mass: float = 0.0) -> LoopT
     tree_joints = tuple(TreeJoint(name, tree.steps[k].coefficients.copy(), motor,
                                   k if k < dof else -1) for k, name, motor in joints)
     position = {k: i for i, (k, _, _) in enumerate(joints)}
+    rotors = tuple((names[b.step], b.rotor.copy()) for b in tree.bodies if b.rotor.any())
     return LoopTree('\n'.join(out) + '\n', tree_joints, closures, tree.steps,
-                    tuple(position[carrier[k]] for k in range(len(tree.steps))))
+                    tuple(position[carrier[k]] for k in range(len(tree.steps))), rotors)
