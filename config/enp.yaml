@@ -186,12 +186,38 @@ control:
   pid_response_time: 0.2
   integral_limit: 50.0
   max_data_age: 0.0075
+  tolerances:                      # a move succeeds only within these (else: aborted: tolerance)
+    path: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]    # rad, |q_d - q| while the move runs
+    goal: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]    # rad, |q_end - q| within goal_time of the end
+    goal_time: 0.5                                # s
+    tool: 0.01                                    # m, |p(q) - p(q_d)| of the tool point
+    hold: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]    # rad, a hold drifting further is reported
 
 # Actuated joint angles (rad).
 poses:
   ik_example: [0.0, 1.5707963267948966, 1.5707963267948966, 0.0, 0.0, 0.0]   # 2.3.2, fig. 2.8
   verification_4: [0.5235987755982988, 1.7453292519943295, 1.3962634015954636,
                    -0.6981317007977318, 1.0471975511965976, 0.4363323129985824]  # (30, 100, 80, -40, 60, 25) deg
+  joint_target: [-0.3490658503988659, 1.9198621771937625, 1.2217304763960306,
+                 0.3490658503988659, 1.3962634015954636, 1.0471975511965976]    # (-20, 110, 70, 20, 80, 60) deg
+
+# Named moves (`umis up --config config/enp.yaml --move NAME`). A move starts from the arm's
+# current configuration; `start` is where `umis up` puts the plant before it. Times: s.
+# Both stay inside the stops (alpha from -20 to -40 deg, theta_m = 60) and away from the
+# singularities: the wrist centre 0.29 m or more from axis 1, |det B| >= 0.04 m^3,
+# |S5| >= 0.86.
+moves:
+  joint_sweep:                     # every axis at once, verification_4 -> joint_target
+    type: joint
+    start: verification_4
+    positions: [[-0.3490658503988659, 1.9198621771937625, 1.2217304763960306,
+                 0.3490658503988659, 1.3962634015954636, 1.0471975511965976]]
+    times: [3.0]
+  line:                            # the tool 15 cm along a line (up and towards the x-z plane), orientation kept
+    type: cartesian
+    start: verification_4
+    translations: [[0.0, -0.1, 0.1]]
+    times: [3.0]
 
 assumptions:
   joints.joint_3.dh.a: >-
@@ -257,6 +283,13 @@ assumptions:
   control: >-
     The seed has no controller; these are placeholders of the same kind as UMIS's (a double
     pole at 20 rad/s), for the emulator to run.
+  control.tolerances: >-
+    Not in the seed (it has no controller). Chosen from the emulated arm's tracking of its
+    named moves (README, the ENP arm): a few times the errors measured, so that a move
+    succeeds as the emulation runs it and a real tracking fault aborts it.
+  moves: >-
+    The seed has no trajectories; a joint move and a Cartesian line in its workspace, inside
+    its stops and away from its singularities (see the comment above `moves`).
   gravity: >-
     The seed places the shoulder 0 at the base frame's origin; the shoulder's height above
     the floor (0.3 m in the reference) is a base transform for the plant, not in this file.

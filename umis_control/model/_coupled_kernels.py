@@ -25,7 +25,8 @@ from numba import njit
 from .coupled_chain import chain_tree
 from .robot import RobotModel
 
-__all__ = ['TreeArrays', 'tree_arrays', 'coupled_rnea', 'coupled_mass_matrix']
+__all__ = ['TreeArrays', 'tree_arrays', 'tree_motion', 'coupled_rnea', 'coupled_mass_matrix',
+           'coupled_point_bias']
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 
@@ -63,6 +64,14 @@ class TreeArrays:
                             self.offset, self.body_step, self.body_mass, self.body_com,
                             self.body_inertia, q, qd, qdd, base_acceleration)
 
+    def point_bias_acceleration(self, q, qd, step: int, point_offset) -> np.ndarray:
+        """:func:`coupled_point_bias` (as :func:`~umis_control.model.coupled_chain.point_bias_acceleration`
+        for ``step`` the last link's)."""
+        return coupled_point_bias(self.parent, self.pre_rotation, self.pre_translation,
+                                  self.post_rotation, self.post_translation, self.coefficients,
+                                  self.offset, q, qd, step,
+                                  np.ascontiguousarray(point_offset, dtype=float))
+
     def mass_matrix(self, q) -> np.ndarray:
         """M(q) (dof x dof); q a float array of length dof, not checked."""
         return coupled_mass_matrix(self.parent, self.pre_rotation, self.pre_translation,
@@ -82,12 +91,9 @@ def tree_arrays(model: RobotModel) -> TreeArrays:
     return arrays
 
 
-@njit(**_OPTS)
-def coupled_rnea(parent, pre_R, pre_p, post_R, post_p, coeff, offset, body_step, body_mass,
-                 body_com, body_inertia, q, qd, qdd, base_acc):
-    """Inverse dynamics of the tree in the actuated joints q: tau (dof,).
-
-    ``base_acc``: acceleration of frame 0 (minus gravity (5.8), or zeros)."""
+@njit(inline='always', **_OPTS)
+def tree_motion(parent, pre_R, pre_p, post_R, post_p, coeff, offset, q, qd, qdd, base_acc):
+    """The forward recursion: per step R, o, w, wd, acc (base frame), Jw, Jv (3 x dof)."""
     k, n = parent.shape[0], q.shape[0]
     R = np.empty((k, 3, 3))
     o = np.empty((k, 3))
@@ -178,7 +184,18 @@ def coupled_rnea(parent, pre_R, pre_p, post_R, post_p, coeff, offset, body_step,
             Jv[i, 0, j] = jvx + jwy * uz - jwz * uy + sx * c
             Jv[i, 1, j] = jvy + jwz * ux - jwx * uz + sy * c
             Jv[i, 2, j] = jvz + jwx * uy - jwy * ux + sz * c
+    return R, o, w, wd, acc, Jw, Jv
 
+
+@njit(**_OPTS)
+def coupled_rnea(parent, pre_R, pre_p, post_R, post_p, coeff, offset, body_step, body_mass,
+                 body_com, body_inertia, q, qd, qdd, base_acc):
+    """Inverse dynamics of the tree in the actuated joints q: tau (dof,).
+
+    ``base_acc``: acceleration of frame 0 (minus gravity (5.8), or zeros)."""
+    n = q.shape[0]
+    R, o, w, wd, acc, Jw, Jv = tree_motion(parent, pre_R, pre_p, post_R, post_p, coeff, offset,
+                                           q, qd, qdd, base_acc)
     tau = np.zeros(n)
     for b in range(body_step.shape[0]):
         s = body_step[b]
@@ -242,3 +259,25 @@ def coupled_mass_matrix(parent, pre_R, pre_p, post_R, post_p, coeff, offset, bod
             M[i, j] = v
             M[j, i] = v
     return M
+
+
+@njit(**_OPTS)
+def coupled_point_bias(parent, pre_R, pre_p, post_R, post_p, coeff, offset, q, qd, step,
+                       point_offset):
+    """Jdot qd (6,): [a; wd] of a point fixed to step ``step``'s frame (``point_offset`` in it,
+    m) when qdd = 0, gravity off (4.17), (6.8)."""
+    n = q.shape[0]
+    R, o, w, wd, acc, Jw, Jv = tree_motion(parent, pre_R, pre_p, post_R, post_p, coeff, offset,
+                                           q, qd, np.zeros(n), np.zeros(3))
+    rx = R[step, 0, 0] * point_offset[0] + R[step, 0, 1] * point_offset[1] + R[step, 0, 2] * point_offset[2]
+    ry = R[step, 1, 0] * point_offset[0] + R[step, 1, 1] * point_offset[1] + R[step, 1, 2] * point_offset[2]
+    rz = R[step, 2, 0] * point_offset[0] + R[step, 2, 1] * point_offset[1] + R[step, 2, 2] * point_offset[2]
+    wx, wy, wz = w[step, 0], w[step, 1], w[step, 2]
+    dx, dy, dz = wd[step, 0], wd[step, 1], wd[step, 2]
+    tx, ty, tz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx
+    out = np.empty(6)
+    out[0] = acc[step, 0] + dy * rz - dz * ry + wy * tz - wz * ty
+    out[1] = acc[step, 1] + dz * rx - dx * rz + wz * tx - wx * tz
+    out[2] = acc[step, 2] + dx * ry - dy * rx + wx * ty - wy * tx
+    out[3], out[4], out[5] = dx, dy, dz
+    return out

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import _ik_kernels, _kernels, coupled_chain
+from . import _coupled_kernels, _ik_kernels, _kernels, coupled_chain
 from .errors import SingularityError
 from .kinematics import Frame, forward_kinematics, frame_index
 from .robot import RobotModel, check_joint_vector
@@ -55,7 +55,8 @@ def jacobian_dot_qd(model: RobotModel, q, qd, point: Frame = Frame.TOOL) -> np.n
     if not model.is_standard_serial:
         offset = frames[model.dof, :3, :3].T @ (_point(model, frames, point)
                                                  - frames[model.dof, :3, 3])
-        return coupled_chain.point_bias_acceleration(model, q, qd, offset)
+        return _coupled_kernels.tree_arrays(model).point_bias_acceleration(     # compiled
+            np.asarray(q, dtype=float), qd, model.dof - 1, offset)
     return _kernels.point_bias_acceleration(
         frames, np.ascontiguousarray(_point(model, frames, point)), qd)
 

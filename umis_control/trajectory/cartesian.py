@@ -24,6 +24,7 @@ from umis_control.model import (Frame, KinematicsError, RobotModel, SingularityE
                                 forward_kinematics, frame_index, jacobian_from_frames,
                                 joint_accelerations_from_twist, joint_rates_from_twist,
                                 tool_pose)
+from umis_control.model import coupled_chain
 
 from . import _sampling
 from .polynomial import PiecewiseQuintic, Quintic
@@ -148,7 +149,8 @@ def track_ik(model: RobotModel, T_target, q_guess, tol: float = 1e-11, max_itera
         err = _pose_error(T_target, frames[tool])
         if float(np.max(np.abs(err))) < tol:
             return q
-        J = jacobian_from_frames(frames, frames[tool, :3, 3])
+        J = (jacobian_from_frames(frames, frames[tool, :3, 3]) if model.is_standard_serial
+             else coupled_chain.point_jacobian(model, frames, frames[tool, :3, 3]))  # J_s G
         try:
             step = np.linalg.solve(J, err)
         except np.linalg.LinAlgError:
@@ -178,10 +180,11 @@ def joint_samples(model: RobotModel, path: CartesianPath, q_start, period: float
     """Sample ``path`` every ``period`` s from its start: IK, (4.17), (6.8), fallback.
 
     Compiled (:mod:`._sampling`); the numbers are :func:`joint_samples_reference`'s, bit for
-    bit. A model without the decoupled wrist (no singularity measures) takes the reference.
+    bit. A model without the decoupled wrist (no singularity measures), or not a standard-DH
+    serial arm (a coupled chain: seed 000's), takes the reference.
     """
-    if not model.is_decoupled or model.dof != 6:
-        return joint_samples_reference(model, path, q_start, period)
+    if not model.is_standard_serial or not model.is_decoupled or model.dof != 6:
+        return joint_samples_reference(model, path, q_start, period)     # the kernel: standard DH
     times = _sample_times(path, period)
     limits = model.description.singularity
     knots, position, R0, r, scaling, span = path.kernel_arrays()
