@@ -4,7 +4,9 @@
 
 Prints, per function, the median over runs of the mean time per call (each run times
 `calls` calls on random states), and the ratio to pybullet.calculateInverseDynamics timed in
-the same run on the URDF generated from the same description.
+the same run on the URDF generated from the UMIS description. The ENP arm (config/enp.yaml,
+seed 000's parallelogram loop) beside it: its compiled tree kernel, its pure numpy reference
+(coupled_dynamics, fewer calls), M, J and its closed-form IK.
 """
 import argparse
 import statistics
@@ -17,7 +19,9 @@ import pybullet
 
 from umis_control.model import (geometric_jacobian, inverse_dynamics, inverse_kinematics,
                                 load_model, mass_matrix, tool_pose)
-from umis_control.model import _kernels
+from umis_control.model import DynamicsWorkspace, _kernels
+from umis_control.model.coupled_dynamics import coupled_inverse_dynamics
+from umis_control.model.description import shipped_description_path
 from umis_control.model.urdf import write_urdf
 
 
@@ -73,6 +77,25 @@ def main():
         'inverse_kinematics (all solutions)': (lambda T: inverse_kinematics(model, T), poses,
                                                max(200, args.calls // 100)),
     }
+    enp = load_model(shipped_description_path('enp'))
+    enp_states = [(rng.uniform(enp.lower_limits, enp.upper_limits), rng.uniform(-2, 2, 6),
+                   rng.uniform(-5, 5, 6)) for _ in range(256)]
+    enp_poses = [(tool_pose(enp, q),) for q, _, _ in enp_states[:64]]
+    enp_workspace = DynamicsWorkspace(enp)
+    cases.update({
+        'ENP inverse_dynamics (validated API, compiled)':
+            (lambda q, qd, qdd: inverse_dynamics(enp, q, qd, qdd), enp_states, args.calls),
+        'ENP DynamicsWorkspace.inverse_dynamics (law)':
+            (enp_workspace.inverse_dynamics, enp_states, args.calls),
+        'ENP inverse dynamics, pure numpy reference':
+            (lambda q, qd, qdd: coupled_inverse_dynamics(enp, q, qd, qdd), enp_states,
+             max(50, args.calls // 400)),
+        'ENP mass_matrix M(q)': (lambda q, qd, qdd: mass_matrix(enp, q), enp_states, args.calls),
+        'ENP geometric_jacobian J(q)': (lambda q, qd, qdd: geometric_jacobian(enp, q),
+                                        enp_states, max(200, args.calls // 10)),
+        'ENP inverse_kinematics (all solutions)': (lambda T: inverse_kinematics(enp, T),
+                                                   enp_poses, max(200, args.calls // 100)),
+    })
     for fn, arglist, _ in cases.values():   # compile and warm up
         for a in arglist[:4]:
             fn(*a)
@@ -84,10 +107,13 @@ def main():
 
     ref = statistics.median(results['pybullet calculateInverseDynamics (reference)'])
     print(f'model benchmark: {args.runs} runs, median of per-call means')
-    print(f'{"function":48s} {"median us":>10s} {"min us":>8s} {"x pybullet ID":>14s}')
+    print(f'{"function":50s} {"median us":>10s} {"min us":>8s} {"x pybullet ID":>14s}')
     for name, times in results.items():
         med = statistics.median(times)
-        print(f'{name:48s} {med * 1e6:10.2f} {min(times) * 1e6:8.2f} {med / ref:14.2f}')
+        print(f'{name:50s} {med * 1e6:10.2f} {min(times) * 1e6:8.2f} {med / ref:14.2f}')
+    pure = statistics.median(results['ENP inverse dynamics, pure numpy reference'])
+    compiled = statistics.median(results['ENP DynamicsWorkspace.inverse_dynamics (law)'])
+    print(f'ENP inverse dynamics: compiled {pure / compiled:.0f}x faster than the pure reference')
 
 
 if __name__ == '__main__':

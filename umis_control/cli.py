@@ -219,6 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('demo', help='the main job: the reference move, computed torque vs '
                                     'PID, the seed\'s tables 10.1, 10.3, 10.4 and 9.1')
+    p.add_argument('--robot', default=None, metavar='NAME',
+                   help='a shipped description, config/NAME.yaml (umis, enp); one without the '
+                        'seed-001 reference move (enp) gets the tracking demo of its named moves')
     p.add_argument('--perturbation', type=_finite_float, default=10.0,
                    help='table 9.1: +-%% on link masses and inertias (default 10)')
     p.add_argument('--perturbation-seed', type=int, default=1)
@@ -312,9 +315,43 @@ def cmd_faults(args) -> int:
     return 0 if all(r['ok'] for r in results) else 1
 
 
+def _robot_config(args):
+    """--robot NAME: the shipped config/NAME.yaml, instead of --config."""
+    if args.robot is None:
+        return
+    from .model.description import shipped_description_path
+    if args.config:
+        raise CliError('--robot and --config: give one of them')
+    path = shipped_description_path(args.robot)
+    if not path.is_file():
+        shipped = sorted(p.stem for p in path.parent.glob('*.yaml')
+                         if not p.stem.endswith('_seed_results'))
+        raise CliError(f'--robot {args.robot}: no shipped description {path.name} '
+                       f'(shipped: {", ".join(shipped)})')
+    args.config = str(path)
+
+
 def cmd_demo_graph(args) -> int:
-    from .run import demo, print_demo, to_json
+    from .run import demo, demo_moves, print_demo, print_demo_moves, to_json
+    _robot_config(args)
     _check_config(args)
+    from .model import load_description
+    description = load_description(args.config)
+    if not any(m.name == 'reference' for m in description.moves):     # no seed-001 tables
+        progress = (lambda m: print(m, file=sys.stderr)) if args.json else print
+        record_dir = ''
+        if not args.no_record:
+            from .run import default_record_dir
+            record_dir = args.record_dir or default_record_dir(f'demo_{description.name}')
+            if os.path.isdir(record_dir) and any(n.endswith('.mcap') for n in os.listdir(record_dir)):
+                raise CliError(f'--record-dir {record_dir}: holds recordings already (nothing was overwritten)')
+        result = demo_moves(args.config, progress=progress, record_dir=record_dir,
+                            domain=args.domain, network=args.network)
+        if args.json:
+            print(to_json(result))
+        else:
+            print_demo_moves(result)
+        return 0 if all(r['state'] == 'succeeded' for r in result['runs']) else 1
     if not 0 <= args.perturbation < 100:
         raise CliError(f'--perturbation: must be in [0, 100) %, got {args.perturbation}')
     progress = (lambda m: print(m, file=sys.stderr)) if args.json else print

@@ -216,3 +216,61 @@ def to_json(result: dict) -> str:
             return o.item()
         return str(o)
     return json.dumps(result, indent=2, default=default)
+
+
+def demo_moves(config: str, env=None, progress=print, record_dir: str = '', domain=None,
+               network=None) -> dict:
+    """The tracking demo of a description without the seed-001 tables (no `reference` move):
+    each named move on the emulated robot (plant friction, encoders, boards, computed torque
+    with Coulomb compensation), then each Cartesian move with the exact model and ideal
+    sensing (no friction, none compensated), each on a fresh graph, recorded into
+    ``record_dir`` (``''``: not recorded)."""
+    description = load_description(config or None)
+    if not description.moves:
+        raise ValueError(f'{description.source}: moves: none to run (the demo runs the named moves)')
+    if record_dir:
+        os.makedirs(record_dir, exist_ok=True)
+    base = GraphOptions(config=config, domain=domain, network=network)
+    plan = [(m.name, 'emulated', base) for m in description.moves]
+    plan += [(m.name, 'exact', replace(base, friction=False, friction_compensation='none',
+                                         ideal_sensing=True))
+             for m in description.moves if m.kind == 'cartesian']
+    runs, recordings = [], {}
+    for move, conditions, options in plan:
+        label = f'{move}_{conditions}'
+        if record_dir:
+            recordings[label] = os.path.join(record_dir, f'{label}.mcap')
+            options = replace(options, record=recordings[label])
+        progress(f'[demo] {label}: starting the graph ...')
+        r = run_move(options, move, env=env)
+        progress(f'[demo] {label}: {r["state"]}, real-time factor {r["real_time_factor"]}')
+        r.pop('record')
+        runs.append({'label': label, 'move': move, 'conditions': conditions, **r})
+    return {'robot': description.name, 'source': description.source, 'runs': runs,
+            'conditions': {
+                'emulated': 'plant friction on, encoders and the boards\' velocity filter, '
+                            'Coulomb friction compensation (computed torque)',
+                'exact': 'exact model, ideal sensing, no friction (none compensated)'},
+            'recording': recordings or None}
+
+
+def print_demo_moves(result: dict):
+    print(f"{result['robot']} ({result['source']}): its named moves, computed torque")
+    for k, v in result['conditions'].items():
+        print(f'  {k:9s} {v}')
+    for r in result['runs']:
+        print(f"\n{r['label']}: {r['state']}" + (f" ({r['reason']})" if r['reason'] else '')
+              + f", real-time factor {r['real_time_factor']}")
+        if 'tables' not in r:
+            continue
+        t = r['tables']
+        print('  axis                    ' + ' '.join(f'{i + 1:>9d}' for i in range(len(t['max_joint_error']))))
+        print('  max joint error (rad)   ' + ' '.join(f'{v:9.2e}' for v in t['max_joint_error']))
+        print('  steady-state error (rad)' + ' '.join(f'{v:9.2e}' for v in t['steady_state_error']))
+        print('  max tool error          ' + '  '.join(f'{k} {v:.2e}' for k, v in t['max_tool_error'].items()))
+        if 'true_deviation' in r:
+            print(f"  tool off the planned path (plant): max {r['true_deviation']['norm']:.3e} m")
+    if result.get('recording'):
+        print('\nRecordings (`umis analyze FILE` reprints their tables):')
+        for label, path in result['recording'].items():
+            print(f'  {label:26s} {path}')

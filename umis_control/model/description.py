@@ -19,17 +19,23 @@ from .yaml_file import YamlFileError, load_yaml_file
 __all__ = [
     'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
     'SingularityThresholds', 'ControlSettings', 'NamedMove', 'RobotDescription',
-    'load_description', 'parse_description', 'default_description_path', 'SCHEMA_VERSION',
+    'load_description', 'parse_description', 'default_description_path',
+    'shipped_description_path', 'SCHEMA_VERSION',
 ]
 
 
 def default_description_path() -> Path:
     """The UMIS description shipped with the package (``config/umis.yaml``)."""
+    return shipped_description_path('umis')
+
+
+def shipped_description_path(name: str) -> Path:
+    """A description shipped with the package: ``config/<name>.yaml`` (umis, enp)."""
     here = Path(__file__).resolve()
-    candidates = [here.parents[2] / 'config' / 'umis.yaml']
-    try:  # installed with colcon or pip: <prefix>/share/umis/config/umis.yaml
+    candidates = [here.parents[2] / 'config' / f'{name}.yaml']
+    try:  # installed with colcon or pip: <prefix>/share/umis/config/<name>.yaml
         import sys
-        candidates.append(Path(sys.prefix) / 'share' / 'umis' / 'config' / 'umis.yaml')
+        candidates.append(Path(sys.prefix) / 'share' / 'umis' / 'config' / f'{name}.yaml')
     except Exception:  # pragma: no cover
         pass
     for path in candidates:
