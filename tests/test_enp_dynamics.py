@@ -306,3 +306,28 @@ def test_compiled_inverse_dynamics_is_the_pure_reference(enp, rng):
         assert np.allclose(M, coupled_mass_matrix(enp, q), rtol=0.0, atol=1e-14)
         assert np.array_equal(M, M.T)
     assert worst < 1e-13
+
+
+def test_a_bad_rotor_inertia_is_refused_naming_its_key():
+    import yaml
+    from umis_control.model import DescriptionError
+    from umis_control.model.description import parse_description
+    with open(ENP_PATH, encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    data['joints'][1]['drive'] = dict(data['joints'][1]['drive'], rotor_inertia=-1e-6)
+    with pytest.raises(DescriptionError, match=r'joints\[1\]\.drive\.rotor_inertia: must not be negative'):
+        parse_description(data, 'enp.yaml')
+    data['joints'][1]['drive']['rotor_inertia'] = 'heavy'
+    with pytest.raises(DescriptionError, match='rotor_inertia'):
+        parse_description(data, 'enp.yaml')
+
+
+def test_a_serial_plant_refuses_rotors_it_cannot_carry():
+    from umis_control.model import load_description
+    from umis_sim.plant import Plant
+    d = load_description()
+    with_rotor = dataclasses.replace(d, joints=tuple(
+        dataclasses.replace(j, drive=dataclasses.replace(j.drive, rotor_inertia=1e-5))
+        for j in d.joints))
+    with pytest.raises(ValueError, match='rotor_inertia'):
+        Plant(with_rotor)

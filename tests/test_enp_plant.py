@@ -351,7 +351,8 @@ def test_motor_3_reads_the_crank_which_is_the_forearms_absolute_angle(enp):
 
 def test_the_self_locking_axes_brakes_hold_the_arm(enp):
     """Brakes on axes 1-3 (self-locking, drive.brake) and no torque at all: the arm stays
-    (the wrist, brakeless, is held by its friction). Without the brakes it falls 1 rad in 1 s."""
+    (the wrist, brakeless, is held by its friction). Without the brakes it falls 0.23 rad in
+    1 s (1 rad before the rotors' inertia)."""
     q0 = np.array(enp.description.pose('verification_4'))
     assert [j.drive.brake for j in enp.description.joints] == [True] * 3 + [False] * 3
     plant = Plant(enp.description, PlantOptions(initial_positions=q0))
@@ -365,10 +366,10 @@ def test_the_self_locking_axes_brakes_hold_the_arm(enp):
 
 def test_the_in_process_loop_runs_the_enp_arm_on_its_closed_loop_plant(enp):
     """Boards, supervisor and computed-torque law (umis_sim.closed_loop) on this plant: the
-    arm's axes 1-3 follow a 1.5 s joint move (measured: 4.6e-3 rad while moving, 5e-4 at the
-    end), the wrist holds (1e-5). (Moved, the wrist lags by up to 0.35 rad: the description
-    has no motor inertia, so the law's PD torques on 1e-4 kg*m^2 of wrist are smaller than
-    the viscous friction it does not compensate; a matter of the description and the gains.)"""
+    arm's axes 1-3 follow a 1.5 s joint move (measured: 6.7e-4 rad while moving, 1.9e-4 at the
+    end; 4.6e-3 and 5e-4 before the rotors' inertia), the wrist holds (1e-5). Moved, the wrist
+    tracks too (tests/test_enp_closed_loop.py); without its rotors (0.032 kg*m^2) it lagged by
+    0.35 rad, the law's PD torques on 1e-4 kg*m^2 smaller than the viscous friction."""
     from umis_control.trajectory.plan import plan_joint_move
     from umis_sim.closed_loop import run_closed_loop
     d = enp.description

@@ -341,6 +341,7 @@ def cmd_demo_graph(args) -> int:
         progress = (lambda m: print(m, file=sys.stderr)) if args.json else print
         record_dir = ''
         if not args.no_record:
+            import os
             from .run import default_record_dir
             record_dir = args.record_dir or default_record_dir(f'demo_{description.name}')
             if os.path.isdir(record_dir) and any(n.endswith('.mcap') for n in os.listdir(record_dir)):
