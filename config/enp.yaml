@@ -204,8 +204,8 @@ poses:
 # Named moves (`umis up --config config/enp.yaml --move NAME`). A move starts from the arm's
 # current configuration; `start` is where `umis up` puts the plant before it. Times: s.
 # Both stay inside the stops (alpha from -20 to -40 deg, theta_m = 60) and away from the
-# singularities: the wrist centre 0.29 m or more from axis 1, |det B| >= 0.04 m^3,
-# |S5| >= 0.86.
+# singularities: the wrist centre 0.24 m or more from axis 1, |det B| >= 0.029 m^3,
+# |S5| >= 0.86 (tests/test_enp_closed_loop.py).
 moves:
   joint_sweep:                     # every axis at once, verification_4 -> joint_target
     type: joint
@@ -213,7 +213,7 @@ moves:
     positions: [[-0.3490658503988659, 1.9198621771937625, 1.2217304763960306,
                  0.3490658503988659, 1.3962634015954636, 1.0471975511965976]]
     times: [3.0]
-  line:                            # the tool 15 cm along a line (up and towards the x-z plane), orientation kept
+  line:                            # the tool 14 cm along a line (up and towards the x-z plane), orientation kept
     type: cartesian
     start: verification_4
     translations: [[0.0, -0.1, 0.1]]

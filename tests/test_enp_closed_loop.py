@@ -4,7 +4,7 @@ model of its loop, on its plant with the loop closed by a pin (umis_sim.closed_l
 import numpy as np
 import pytest
 
-from umis_control.model import load_description
+from umis_control.model import forward_kinematics, load_description
 from umis_control.model.coupled_chain import block_measures, serial_coordinates, violated_stops
 from umis_control.model.robot import RobotModel
 from umis_control.control.supervisor import Tolerances
@@ -30,14 +30,16 @@ def tool_deviation(run) -> float:
 
 @pytest.mark.parametrize('name', ['joint_sweep', 'line'])
 def test_the_moves_stay_inside_the_stops_and_away_from_the_singularities(enp_arm, name):
-    """What the config's comment promises: alpha inside its stop, |det B| >= 0.04 m^3 (line;
-    0.029 on the sweep), |det E| = |S5| >= 0.86, the wrist centre 0.23 m or more from axis 1."""
+    """What the config's comment promises: inside the stops, alpha within 45 deg of 0 (its stop
+    60), |det B| >= 0.029 m^3 (the sweep; 0.045 on the line), |det E| = |S5| >= 0.86, the wrist
+    centre P (origin of frame 4) 0.24 m or more from axis 1."""
     d, model, plans = enp_arm
     trajectory = plans[name]
     for q in trajectory.positions[::10]:
         assert not violated_stops(model, q)
         m = block_measures(model, q, 4)
         assert abs(m.arm) > 0.025 and abs(m.wrist) > 0.85
+        assert np.hypot(*forward_kinematics(model, q)[4, :2, 3]) > 0.2
     alpha = serial_coordinates(model, trajectory.positions.T)[2]
     assert np.max(np.abs(alpha)) < np.radians(45.0)
     if name == 'line':             # the tool on the line: 15 cm, orientation kept
