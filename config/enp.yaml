@@ -55,6 +55,7 @@ joints:
       reducer: Pittman GM9000 gearhead with a self-locking helical stage
       brake: true                   # self-locking: the joint holds unless its motor drives it
       encoder_counts_per_rev: 1000000   # 2000 counts per motor revolution * 500
+      rotor_inertia: 3.2e-6         # kg*m^2 at the motor: N^2 J_m = 0.8 kg*m^2 at the joint
     friction: &arm_friction
       coulomb_positive: 2.1         # N*m at the joint: 500 * 4.2e-3
       coulomb_negative: 2.1
@@ -91,6 +92,7 @@ joints:
       reducer: Pittman GM9000 gearhead
       brake: false
       encoder_counts_per_rev: 200000    # 2000 * 100
+      rotor_inertia: 3.2e-6         # N^2 J_m = 0.032 kg*m^2
     friction: &wrist_friction
       coulomb_positive: 0.42
       coulomb_negative: 0.42
@@ -184,12 +186,38 @@ control:
   pid_response_time: 0.2
   integral_limit: 50.0
   max_data_age: 0.0075
+  tolerances:                      # a move succeeds only within these (else: aborted: tolerance)
+    path: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]    # rad, |q_d - q| while the move runs
+    goal: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]    # rad, |q_end - q| within goal_time of the end
+    goal_time: 0.5                                # s
+    tool: 0.01                                    # m, |p(q) - p(q_d)| of the tool point
+    hold: [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]    # rad, a hold drifting further is reported
 
 # Actuated joint angles (rad).
 poses:
   ik_example: [0.0, 1.5707963267948966, 1.5707963267948966, 0.0, 0.0, 0.0]   # 2.3.2, fig. 2.8
   verification_4: [0.5235987755982988, 1.7453292519943295, 1.3962634015954636,
                    -0.6981317007977318, 1.0471975511965976, 0.4363323129985824]  # (30, 100, 80, -40, 60, 25) deg
+  joint_target: [-0.3490658503988659, 1.9198621771937625, 1.2217304763960306,
+                 0.3490658503988659, 1.3962634015954636, 1.0471975511965976]    # (-20, 110, 70, 20, 80, 60) deg
+
+# Named moves (`umis up --config config/enp.yaml --move NAME`). A move starts from the arm's
+# current configuration; `start` is where `umis up` puts the plant before it. Times: s.
+# Both stay inside the stops (alpha from -20 to -40 deg, theta_m = 60) and away from the
+# singularities: the wrist centre 0.24 m or more from axis 1, |det B| >= 0.029 m^3,
+# |S5| >= 0.86 (tests/test_enp_closed_loop.py).
+moves:
+  joint_sweep:                     # every axis at once, verification_4 -> joint_target
+    type: joint
+    start: verification_4
+    positions: [[-0.3490658503988659, 1.9198621771937625, 1.2217304763960306,
+                 0.3490658503988659, 1.3962634015954636, 1.0471975511965976]]
+    times: [3.0]
+  line:                            # the tool 14 cm along a line (up and towards the x-z plane), orientation kept
+    type: cartesian
+    start: verification_4
+    translations: [[0.0, -0.1, 0.1]]
+    times: [3.0]
 
 assumptions:
   joints.joint_3.dh.a: >-
@@ -225,6 +253,12 @@ assumptions:
     The seed names Pittman GM8000/9000/14900 gearmotors [22]; the 9000 series is assumed.
   joints.*.drive.brake: >-
     Axes 1-3 are self-locking (annex A1, efficiency below 0.5): they hold like a brake.
+  joints.*.drive.rotor_inertia: >-
+    Not in the seed. Pittman 9233S013 (outside the seed): J_m = 3.2e-6 kg*m^2; reflected
+    N^2 J_m = 0.8 kg*m^2 on axes 1-3, 0.032 on the wrist, more than the links themselves
+    (docs/enp-figures.md, drives). The model takes it diagonal in the motors' coordinates, its
+    gyroscopic coupling with the body that carries the motor (N J_m, 500 times smaller)
+    neglected; the plant gears a rotor on the base 1:1 to each motor's joint, the same term.
   joints.*.drive.encoder_counts_per_rev: >-
     Not in the seed: a 500 CPR quadrature encoder per motor (2000 counts), times the ratio.
   joints.*.friction: >-
@@ -249,6 +283,13 @@ assumptions:
   control: >-
     The seed has no controller; these are placeholders of the same kind as UMIS's (a double
     pole at 20 rad/s), for the emulator to run.
+  control.tolerances: >-
+    Not in the seed (it has no controller). Chosen from the emulated arm's tracking of its
+    named moves (README, the ENP arm): a few times the errors measured, so that a move
+    succeeds as the emulation runs it and a real tracking fault aborts it.
+  moves: >-
+    The seed has no trajectories; a joint move and a Cartesian line in its workspace, inside
+    its stops and away from its singularities (see the comment above `moves`).
   gravity: >-
     The seed places the shoulder 0 at the base frame's origin; the shoulder's height above
     the floor (0.3 m assumed, docs/enp-figures.md section 6) is a base transform for the

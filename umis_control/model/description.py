@@ -21,7 +21,7 @@ __all__ = [
     'DH', 'JointLimits', 'Motor', 'Drive', 'Friction', 'Joint', 'Link', 'Tool', 'Payload',
     'SingularityThresholds', 'ControlSettings', 'NamedMove', 'RobotDescription',
     'load_description', 'parse_description', 'default_description_path', 'package_data_path',
-    'SCHEMA_VERSION',
+    'shipped_description_path', 'SCHEMA_VERSION',
 ]
 
 
@@ -68,6 +68,11 @@ def default_description_path() -> Path:
     """The UMIS description shipped with the package (``config/umis.yaml``; installed as
     ``share/umis/config/umis.yaml``)."""
     return package_data_path('config/umis.yaml')
+
+
+def shipped_description_path(name: str) -> Path:
+    """A description shipped with the package: ``config/<name>.yaml`` (umis, enp)."""
+    return package_data_path(f'config/{name}.yaml')
 
 
 def load_description(path=None) -> RobotDescription:
