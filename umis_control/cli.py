@@ -273,7 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     'PID, the seed\'s tables 10.1, 10.3, 10.4 and 9.1')
     p.add_argument('--robot', default=None, metavar='NAME',
                    help='a shipped description, config/NAME.yaml (umis, enp); one without the '
-                        'seed-001 reference move (enp) gets the tracking demo of its named moves')
+                        'seed-001 reference move (enp) gets the tracking demo of its named moves '
+                        '(default: none, the --config file or the shipped UMIS one)')
     p.add_argument('--perturbation', type=_finite_float, default=10.0,
                    help='table 9.1: +-%% on link masses and inertias (default 10)')
     p.add_argument('--perturbation-seed', type=int, default=1, help='seed of the perturbation draw')
