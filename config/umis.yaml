@@ -36,7 +36,7 @@ joints:
       brake: true
       encoder_counts_per_rev: 131072
     friction:                 # eq. (5.17)-(5.22), output side
-      coulomb_positive: 44.0  # N*m, T_sp
+      coulomb_positive: 44.0  # N*m, T_sp: annex IV 110 N*cm / 3 x 120 (assumptions)
       coulomb_negative: 44.0  # N*m, T_sn
       viscous_positive: 31.513  # N*m*s/rad, T_vp
       viscous_negative: 31.513  # N*m*s/rad, T_vn
@@ -103,10 +103,10 @@ joints:
       brake: false
       encoder_counts_per_rev: 131072
     friction:
-      coulomb_positive: 19.2
-      coulomb_negative: 19.2
-      viscous_positive: 13.751
-      viscous_negative: 13.751
+      coulomb_positive: 1.26  # 2% of the 63 N*m continuous rating (assumptions)
+      coulomb_negative: 1.26
+      viscous_positive: 0.902
+      viscous_negative: 0.902
   - name: joint_5
     dh: {alpha: 1.5707963267948966, a: 0.0, d: 0.0}
     limits:
@@ -123,10 +123,10 @@ joints:
       brake: false
       encoder_counts_per_rev: 131072
     friction:
-      coulomb_positive: 16.533
-      coulomb_negative: 16.533
-      viscous_positive: 15.788
-      viscous_negative: 15.788
+      coulomb_positive: 1.30  # 2% of 65 N*m
+      coulomb_negative: 1.30
+      viscous_positive: 1.241
+      viscous_negative: 1.241
   - name: joint_6
     dh: {alpha: 0.0, a: 0.0, d: 0.1611}   # d_6 to the flange
     limits:
@@ -143,10 +143,10 @@ joints:
       brake: false
       encoder_counts_per_rev: 131072
     friction:
-      coulomb_positive: 25.067
-      coulomb_negative: 25.067
-      viscous_positive: 23.937
-      viscous_negative: 23.937
+      coulomb_positive: 0.12  # 2% of 6 N*m (as printed)
+      coulomb_negative: 0.12
+      viscous_positive: 0.115
+      viscous_negative: 0.115
 
 # Link i is rigidly attached to DH frame i (the seed writes "frame i+1"). Centre of mass and
 # inertia about the centre of mass are expressed in that frame. Annex VII.
@@ -251,14 +251,36 @@ assumptions:
     Only axis 3's motor speed is given (800 rpm, table X.1); every motor is assumed to reach
     800 rpm, so the output limit is 800 rpm * 2*pi/60 / ratio.
   joints.*.friction.coulomb_positive: >-
-    Not identified in the seed. Annex IV gives the maximum starting torque at the reducer
-    input (N*cm: 110, 105, 68, 48, 31, 47); typical values are 1/2 to 1/3 of it. We take 1/3
-    (running friction is below starting friction) times the ratio: output-side Coulomb torque.
+    Not identified in the seed (section 10.2: no test bench, Coulomb compensation only, from
+    the catalogue). These are the controller's estimate of the arm's running friction, output
+    side, and the plant's friction by default (the `as_the_robot` profile puts the arm's own
+    friction at the catalogue's maximum: fidelity.profiles). Axes 1-3: annex IV's maximum
+    starting torque at the input of the 2UH units (N*cm: 110, 105, 68) over 3 (the catalogue:
+    typical values are 1/2 to 1/3 of the maximum; the running friction is below the
+    starting one) times the ratio: 44, 56, 27.2 N*m, 8-10% of the continuous ratings of
+    table XI.1 (531, 531, 262 N*m). Axes 4-6: the same rule (48, 31, 47 N*cm: 19.2, 16.5,
+    25.1 N*m) is physically impossible there: 30%, 25% and 418% of the continuous ratings
+    (63, 65, 6 N*m), and the seed's own robot rules it out: with the computed-torque law the
+    wrist resists a torque error with M_ii * Kp = 64, 72, 9.5 N*m/rad only (M_ii at the start
+    of the reference move: 0.059, 0.068, 0.0091 kg*m^2; Kp of (9.6)), so the robot's wrist
+    errors (table 10.3: 0.0245, 0.0079, 0.0172 rad) bound the friction it did not compensate
+    to 1.6, 0.6, 0.16 N*m, 1-3% of the continuous ratings; with 25 N*m the emulated wrist
+    stuck (0.073 rad steady error on axis 6, half its move). So the wrist's running friction
+    is taken as 2% of each axis's continuous rating: 1.26, 1.30, 0.12 N*m. This value is
+    chosen with table 10.3 of the robot in view (the profile is compared with it); the
+    catalogue's starting torques of the wrist units (a no-load breakaway at the input) are
+    not a running friction at the output of these axes.
   joints.*.friction.coulomb_negative: >-
-    Same as coulomb_positive: no direction dependence is known for these units.
+    Same as coulomb_positive: (5.20)-(5.22) allow T_sn != T_sp, but nothing in the seed or
+    the catalogue gives a direction dependence for these units, so it is symmetric. No
+    Stribeck term: the seed's model (5.17)-(5.22) has none (the plant's friction motor holds
+    a joint at rest up to the Coulomb torque: static friction = Coulomb friction).
   joints.*.friction.viscous_positive: >-
-    The seed never identified viscous friction (section 10.2). Assumed such that the viscous
-    torque at the velocity limit is half the Coulomb torque: 0.5 * coulomb / velocity.
+    The seed never identified viscous friction (section 10.2) and thinks it the main cause of
+    its tracking error (discussion of tables 10.3-10.4). Assumed such that the viscous
+    torque at the velocity limit is half the Coulomb torque: 0.5 * coulomb / velocity
+    (axes 1-3: 31.5, 53.5, 19.5 N*m*s/rad; wrist 0.90, 1.24, 0.115). The computed-torque
+    law of the seed does not compensate it (Coulomb only).
   joints.*.friction.viscous_negative: >-
     Same as viscous_positive.
   joints.joint_5.limits.dh_offset: >-
@@ -278,9 +300,9 @@ assumptions:
   control.tolerances: >-
     Not in the seed (its tables 10.1-10.4 report errors up to 0.04 rad and 8 mm on the real
     arm). A move that exceeds them ends "aborted: tolerance", as joint_trajectory_controller's
-    path and goal tolerances do. They are wide (0.2 rad, 5 cm) because the emulated wrist's
-    assumed Coulomb friction leaves the independent PID baseline 0.15 rad off on joint 6
-    today; tighten them once the friction is calibrated. The hold tolerance (0.05 rad)
+    path and goal tolerances do. They are wide (0.2 rad, 5 cm): several times the robot's
+    errors, so that the `as_the_robot` profile's runs (errors of the robot's order) and
+    robustness studies succeed. The hold tolerance (0.05 rad)
     reports a hold that drifts (an unmodelled payload sagging).
   singularity: >-
     The seed detects singularities (4.33, 4.34) without giving a threshold; these margins
