@@ -45,6 +45,12 @@ class BoardConfig:
     watchdog_timeout: float = 0.010   # four controller periods
     phase_offset: int = 0             # servo periods the board lags the bus (unsynchronised boards)
     ideal_sensing: bool = False       # pass the true position and velocity through
+    # the drive (section 8.4: an ELMO Piccolo regulating the phase current): the torque it
+    # gives is torque_factor x the command (the motor's real torque constant over the one the
+    # current set-point is computed with), reached through a first-order current loop of
+    # current_loop_bandwidth Hz (0: at once)
+    torque_factor: float = 1.0
+    current_loop_bandwidth: float = 0.0
 
     def __post_init__(self):
         if not self.effort_limit > 0 or not self.reject_above >= self.effort_limit:
@@ -56,16 +62,23 @@ class BoardConfig:
             raise ValueError(f'{self.joint_name}: watchdog_timeout and servo_period must be > 0')
         if self.counts_per_rev <= 0:
             raise ValueError(f'{self.joint_name}: counts_per_rev must be positive')
+        if not (math.isfinite(self.torque_factor) and 0.5 <= self.torque_factor <= 1.5):
+            raise ValueError(f'{self.joint_name}: torque_factor must be in 0.5..1.5, got '
+                             f'{self.torque_factor!r}')
+        if not (math.isfinite(self.current_loop_bandwidth) and self.current_loop_bandwidth >= 0):
+            raise ValueError(f'{self.joint_name}: current_loop_bandwidth must be >= 0 Hz, got '
+                             f'{self.current_loop_bandwidth!r}')
 
     @classmethod
     def for_joint(cls, joint, *, reject_factor: float = 2.0, **settings) -> 'BoardConfig':
         """The board of one joint of the description: its torque limits (table XI.1), its
         encoder and brake; a command beyond ``reject_factor`` x the reducer's peak torque is
-        invalid. ``settings``: the other fields (periods_per_cycle, watchdog_timeout, ...)."""
+        invalid. ``settings``: the other fields (periods_per_cycle, watchdog_timeout, ...);
+        ``counts_per_rev`` 0 or absent: the description's encoder."""
+        counts = settings.pop('counts_per_rev', 0) or joint.drive.encoder_counts_per_rev
         return cls(joint_name=joint.name, effort_limit=joint.limits.effort,
                    reject_above=reject_factor * joint.limits.effort_peak,
-                   counts_per_rev=joint.drive.encoder_counts_per_rev,
-                   has_brake=joint.drive.brake, **settings)
+                   counts_per_rev=counts, has_brake=joint.drive.brake, **settings)
 
     @property
     def resolution(self) -> float:
@@ -104,6 +117,12 @@ class JointBoard:
         self.silence_cause = ''       # why commands stopped, when the node knows (watchdog reason)
         self.stale_cycles = 0         # cycles driven on a command older than one cycle (a missed one)
         self.max_command_age = 0.0    # s, the oldest command a cycle was driven on
+        self._drive_torque = 0.0      # N*m, the current loop's torque at the end of the last period
+        self._ideal_drive = config.torque_factor == 1.0 and config.current_loop_bandwidth == 0.0
+        if config.current_loop_bandwidth > 0:
+            tau = 1.0 / (2.0 * math.pi * config.current_loop_bandwidth)
+            self._lag = math.exp(-config.servo_period / tau)
+            self._lag_mean = tau / config.servo_period * (1.0 - self._lag)
 
     # --- encoder side -------------------------------------------------------------------
     def quantise(self, position: float) -> float:
@@ -196,6 +215,8 @@ class JointBoard:
             effort = max(-cfg.effort_limit, min(cfg.effort_limit, self._command))
             self._previous_command = self._command
             self._last_effort = effort
+            if not self._ideal_drive:
+                return CycleOutput(self._drive((effort,) * n), (False,) * n)
             return CycleOutput((effort,) * n, (False,) * n)
         for p in range(n):
             t = cycle_start + p * cfg.servo_period
@@ -217,4 +238,25 @@ class JointBoard:
             brakes.append(brake)
         self._previous_command = self._command if self._command is not None else 0.0
         self._last_effort = efforts[-1]
+        if not self._ideal_drive:
+            return CycleOutput(self._drive(efforts), tuple(brakes))
         return CycleOutput(tuple(efforts), tuple(brakes))
+
+    def _drive(self, efforts) -> tuple:
+        """The torques the drive gives for these commanded ones (N*m, one per servo period):
+        torque_factor x the command, through the first-order current loop (its mean over
+        each period, exact for a command held over the period), within the axis limit."""
+        cfg = self.config
+        limit, k = cfg.effort_limit, cfg.torque_factor
+        out = []
+        y = self._drive_torque
+        for e in efforts:
+            target = k * e
+            if cfg.current_loop_bandwidth > 0:
+                mean = target + (y - target) * self._lag_mean
+                y = target + (y - target) * self._lag
+            else:
+                mean = y = target
+            out.append(max(-limit, min(limit, mean)))
+        self._drive_torque = y
+        return tuple(out)

@@ -42,6 +42,12 @@ BOARD_PARAMETERS = ParameterSchema(
               'stops driving', check=_positive),
     Parameter('phase_offset', 0, 'servo periods this board lags the bus (0: synchronised)', low=0),
     Parameter('ideal_sensing', False, 'report the true position and velocity'),
+    Parameter('encoder_counts_per_rev', 0, 'encoder counts per joint revolution (0: the '
+              "description's)", low=0),
+    Parameter('torque_factor', 1.0, "the drive's torque over the commanded one (the motor's "
+              'real torque constant over its nominal one)', low=0.5, high=1.5),
+    Parameter('current_loop_bandwidth', 0.0, "the drive's current loop, first order (Hz; 0: "
+              'the torque follows the command at once)', low=0.0),
     Parameter('reject_factor', 2.0, 'a command beyond reject_factor x the reducer peak torque '
               'is invalid', low=1.0),
     Parameter('periods_per_cycle', 5, 'servo periods per controller cycle', low=1),
@@ -87,7 +93,9 @@ def build_board_cycle(p, description) -> 'BoardCycle':
     board = JointBoard(BoardConfig.for_joint(
         description.joints[p.axis - 1], reject_factor=p.reject_factor,
         periods_per_cycle=p.periods_per_cycle, watchdog_timeout=p.watchdog_timeout,
-        phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing))
+        phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing,
+        counts_per_rev=p.encoder_counts_per_rev, torque_factor=p.torque_factor,
+        current_loop_bandwidth=p.current_loop_bandwidth))
     return BoardCycle(board, p.axis, lockstep=p.mode == 'lockstep',
                       command_latency=p.command_latency_cycles,
                       wait_for_controller=p.wait_for_controller,

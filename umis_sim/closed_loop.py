@@ -43,13 +43,17 @@ class ClosedLoopRun:
 
 
 def make_boards(description: RobotDescription, periods_per_cycle=5, ideal_sensing=False,
-                phase_offsets=None, watchdog_timeout=0.010, reject_factor=2.0):
+                phase_offsets=None, watchdog_timeout=0.010, reject_factor=2.0,
+                board_settings=None):
+    """One board per joint; ``board_settings``: per axis, a mapping of further
+    :class:`BoardConfig` fields (torque_factor, current_loop_bandwidth, counts_per_rev)."""
     boards = []
     for i, j in enumerate(description.joints):
         boards.append(JointBoard(BoardConfig.for_joint(
             j, reject_factor=reject_factor, periods_per_cycle=periods_per_cycle,
             watchdog_timeout=watchdog_timeout,
-            phase_offset=(phase_offsets[i] if phase_offsets else 0), ideal_sensing=ideal_sensing)))
+            phase_offset=(phase_offsets[i] if phase_offsets else 0), ideal_sensing=ideal_sensing,
+            **(dict(board_settings[i]) if board_settings else {}))))
     return boards
 
 
@@ -58,18 +62,25 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
                     gains: str = 'hand_tuned', friction_compensation: str = 'coulomb',
                     ideal_sensing: bool = False, start_time: float = 0.5,
                     settle_after: float = 0.5, controller_payload: float = 0.0,
-                    phase_offsets=None) -> ClosedLoopRun:
+                    phase_offsets=None, controller_description=None,
+                    board_settings=None) -> ClosedLoopRun:
     """Hold, run ``trajectory`` from ``start_time`` (s), hold ``settle_after`` s more.
 
     ``controller_payload`` (kg): the payload the controller's model knows of (the plant's is
     ``plant_options.payload_mass``). ``phase_offsets``: servo periods each board lags the bus
-    (None: synchronised)."""
-    model = RobotModel.from_description(with_payload(description, controller_payload))
+    (None: synchronised). ``controller_description``: the arm as the controller's model
+    knows it (its masses, inertias and friction estimate), when it is not the plant's
+    ``description`` (a model error, :mod:`umis_sim.fidelity`). ``board_settings``: per axis,
+    further board fields (:func:`make_boards`)."""
+    model = RobotModel.from_description(with_payload(
+        controller_description if controller_description is not None else description,
+        controller_payload))
     period = trajectory.period
     n_per = int(round(period / plant_options.time_step))
     plant = Plant(description, plant_options)
     try:
-        boards = make_boards(description, n_per, ideal_sensing, phase_offsets)
+        boards = make_boards(description, n_per, ideal_sensing, phase_offsets,
+                             board_settings=board_settings)
         # the boards' side of the bus as the nodes run it (umis_sim.board_cycle): lockstep,
         # latency 1, the controller always there
         bus = [BoardCycle(b, i + 1, wait_for_controller=True) for i, b in enumerate(boards)]

@@ -45,6 +45,9 @@ PLANT_PARAMETERS = ParameterSchema(
     Parameter('initial_velocities', [0.0], 'initial joint velocities (rad/s); [0.0] alone: at rest'),
     Parameter('gravity', True, 'gravity on'),
     Parameter('friction', True, 'joint friction of the description on'),
+    Parameter('friction_factor', 1.0, "the arm's friction as a multiple of the description's "
+              "(the controller compensates the description's; annex IV: the catalogue's maximum "
+              'starting torque is 2-3 x the typical)', low=0.0, high=10.0),
     Parameter('periods_per_cycle', 5, 'servo periods (2 kHz) per controller cycle', low=1),
     Parameter('recorder_lag_cycles', 0, 'lockstep: cycle k waits until the recorder has received '
               'every periodic topic up to cycle k - lag (0: does not wait for it)', low=0),
@@ -63,7 +66,8 @@ PLANT_PARAMETERS = ParameterSchema(
 def plant_options(p) -> PlantOptions:
     """The plant's options from validated parameters (``[0.0]`` alone: the default state)."""
     return PlantOptions(
-        gravity=p.gravity, friction=p.friction, payload_mass=p.payload_mass,
+        gravity=p.gravity, friction=p.friction, friction_factor=p.friction_factor,
+        payload_mass=p.payload_mass,
         perturbation_percent=p.perturbation_percent, perturbation_seed=p.perturbation_seed,
         initial_positions=None if list(p.initial_positions) == [0.0] else tuple(p.initial_positions),
         initial_velocities=None if list(p.initial_velocities) == [0.0] else tuple(p.initial_velocities))

@@ -231,6 +231,7 @@ class RobotDescription:
     moves: tuple = ()                         # NamedMove
     kinematics: Kinematics = Kinematics()     # convention, coupling, passive stops
     loop_bodies: tuple = ()                   # LoopBody
+    fidelity: tuple = ()                      # (profile name, ((option, value), ...)) pairs
 
     def pose(self, name: str) -> tuple:
         for n, q in self.poses:

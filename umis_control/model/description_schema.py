@@ -95,7 +95,7 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
     top = r.mapping(data, '<file>' if not isinstance(data, dict) else '', {'schema_version', 'name', 'gravity', 'joints', 'links', 'tool',
                                'singularity', 'control'},
                     {'description', 'payload', 'assumptions', 'poses', 'moves', 'kinematics',
-                     'loop_bodies'})
+                     'loop_bodies', 'fidelity'})
     if type(top['schema_version']) is not int or top['schema_version'] != SCHEMA_VERSION:
         r.fail('schema_version', f'must be {SCHEMA_VERSION}, got {top["schema_version"]!r}')
     name = r.string(top['name'], 'name')
@@ -155,12 +155,36 @@ def parse_description(data: Any, source: str = '<memory>') -> RobotDescription:
                   else Kinematics())
     loop_bodies = _parse_loop_bodies(r, top.get('loop_bodies', []) or [], dof,
                                      {l.name for l in links} | {tool.name})
+    fidelity = _parse_fidelity(r, top.get('fidelity', {}) or {})
 
     return RobotDescription(name=name, description=description, gravity=gravity,
                             joints=joints, links=links, tool=tool, payload=payload,
                             singularity=singularity, assumptions=dict(assumptions),
                             source=source, control=control, poses=poses, moves=moves,
-                            kinematics=kinematics, loop_bodies=loop_bodies)
+                            kinematics=kinematics, loop_bodies=loop_bodies, fidelity=fidelity)
+
+
+def _parse_fidelity(r: _Reader, data: Any) -> tuple:
+    """``fidelity:``: named profiles of the emulated robot's imperfections, each a mapping
+    of option -> value (scalars or lists of numbers). The options and their ranges are
+    checked where they are used (umis_sim.fidelity), naming ``fidelity.PROFILE.OPTION``."""
+    if not isinstance(data, dict):
+        r.fail('fidelity', 'must be a mapping of profile name -> options')
+    profiles = []
+    for name, options in data.items():
+        key = f'fidelity.{name}'
+        _check_name(r, str(name), key)
+        if not isinstance(options, dict):
+            r.fail(key, 'must be a mapping of option -> value')
+        for option, value in options.items():
+            ok = (isinstance(value, (int, float, bool)) or
+                  (isinstance(value, list) and all(isinstance(v, (int, float)) and
+                                                   not isinstance(v, bool) for v in value)))
+            if not ok:
+                r.fail(f'{key}.{option}', f'must be a number, a boolean or a list of numbers, '
+                                          f'got {value!r}')
+        profiles.append((str(name), tuple((str(k), v) for k, v in options.items())))
+    return tuple(profiles)
 
 
 def _choice(r: _Reader, value: Any, key: str, enum):

@@ -1,0 +1,149 @@
+"""The emulated robot's imperfections (umis_sim.fidelity, issue 15): each changes what it
+should."""
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from umis_control.model import load_description
+from umis_control.model.description_schema import parse_description
+from umis_control.model.errors import DescriptionError
+from umis_sim.board import BoardConfig, JointBoard
+from umis_sim.fidelity import Imperfections, apply, board_phases, profile
+from umis_sim.plant import Plant, PlantOptions
+
+
+@pytest.fixture(scope='module')
+def d():
+    return load_description()
+
+
+def _board(joint, **settings):
+    return JointBoard(BoardConfig.for_joint(joint, **settings))
+
+
+# --- encoders ---------------------------------------------------------------------------
+
+def test_encoder_resolution_quantises_the_reported_positions_to_the_stated_counts(d):
+    counts = 4096
+    b = _board(d.joints[2], counts_per_rev=counts)
+    res = 2 * math.pi / counts
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-3, 3, 50):
+        r = b.process_samples([q] * 5, [0.0] * 5)
+        n = r.position / res
+        assert abs(n - round(n)) < 1e-9                      # a whole number of counts
+        assert abs(r.position - q) <= res / 2 + 1e-12        # the nearest one
+    # 0 (or absent): the description's 17-bit encoder
+    assert _board(d.joints[2], counts_per_rev=0).config.counts_per_rev == 131072
+
+
+# --- the drive: torque constant, current loop ------------------------------------------
+
+def _drive(board, command, cycles):
+    board.command(command, 0.0)
+    out = []
+    for k in range(cycles):
+        out.extend(board.efforts_for_next_cycle(k * 0.0025).efforts)
+        board.command(command, (k + 1) * 0.0025)
+    return out
+
+
+def test_torque_constant_error_scales_the_torque_and_the_axis_limit_still_holds(d):
+    j = d.joints[3]                                   # axis 4: limit 117 N*m
+    assert _drive(_board(j, torque_factor=1.08), 50.0, 2) == [pytest.approx(54.0)] * 10
+    assert _drive(_board(j, torque_factor=0.93), -50.0, 1) == [pytest.approx(-46.5)] * 5
+    assert max(_drive(_board(j, torque_factor=1.2), 110.0, 1)) == j.limits.effort
+
+
+def test_current_loop_is_a_first_order_lag_averaged_over_each_servo_period(d):
+    f, T = 400.0, 0.0005
+    tau = 1 / (2 * math.pi * f)
+    got = _drive(_board(d.joints[0], current_loop_bandwidth=f), 100.0, 2)
+    # the mean over period p of 100 (1 - exp(-t / tau)), t in [p T, (p + 1) T]
+    want = [100 * (1 - tau / T * (math.exp(-p * T / tau) - math.exp(-(p + 1) * T / tau)))
+            for p in range(10)]
+    assert got == pytest.approx(want, rel=1e-12)
+    assert got[0] < 0.6 * 100 and got[-1] > 99.9
+    assert _drive(_board(d.joints[0]), 100.0, 1) == [100.0] * 5      # 0 Hz: at once
+
+
+def test_bad_drive_settings_are_refused_naming_the_joint(d):
+    with pytest.raises(ValueError, match='joint_2: torque_factor'):
+        _board(d.joints[1], torque_factor=3.0)
+    with pytest.raises(ValueError, match='joint_2: current_loop_bandwidth'):
+        _board(d.joints[1], current_loop_bandwidth=-1.0)
+
+
+# --- unsynchronised boards --------------------------------------------------------------
+
+def test_board_phases_are_drawn_per_control_board_and_shift_the_sampling_instant(d):
+    im = Imperfections(board_phase_seed=7)
+    phases = board_phases(im, 6, 5)
+    drawn = np.random.default_rng(7).integers(0, 5, 2)         # the draw, independently
+    assert phases == [int(drawn[0])] * 3 + [int(drawn[1])] * 3
+    assert board_phases(Imperfections(), 6, 5) == [0] * 6
+    # a board m periods out of phase reports the sample m servo periods old
+    samples = [0.1 * k for k in range(5)]
+    for m in range(5):
+        b = _board(d.joints[0], phase_offset=m, ideal_sensing=True)
+        assert b.process_samples(samples, [0.0] * 5).position == samples[4 - m]
+
+
+# --- the arm's friction against the controller's estimate -------------------------------
+
+def _push(factor, torque, steps=200):
+    d = load_description()
+    q0 = (2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645)
+    p = Plant(d, PlantOptions(gravity=False, friction_factor=factor, initial_positions=q0))
+    try:
+        for _ in range(steps):
+            s = p.step([torque, 0, 0, 0, 0, 0])
+        return s.positions[0] - q0[0]
+    finally:
+        p.close()
+
+
+def test_friction_factor_scales_the_arms_friction_against_the_description(d):
+    c = d.joints[0].friction.coulomb_positive            # 44 N*m on axis 1
+    # 0.5 c net on M11 ~ 3 kg*m^2 for 0.1 s: about 0.04 rad
+    assert abs(_push(1.0, 1.5 * c)) > 1e-2                # breaks away at c
+    assert abs(_push(2.0, 1.5 * c)) < 1e-5                # held (the solver's creep: ~1e-6 rad)
+    assert abs(_push(2.0, 2.5 * c)) > 1e-2                # breaks away at 2 c
+
+
+# --- the controller's model error -------------------------------------------------------
+
+def test_model_error_perturbs_the_controllers_model_not_the_arm(d):
+    a = apply(d, Imperfections(model_error_percent=10.0, model_error_seed=1))
+    ratios = [c.mass / l.mass for c, l in zip(a.controller_description.links, d.links)]
+    assert all(0.9 <= r <= 1.1 for r in ratios) and any(abs(r - 1) > 0.01 for r in ratios)
+    assert a.plant == {'friction_factor': 1.0, 'payload_mass': 0.0}
+    b = apply(d, Imperfections(model_error_percent=10.0, model_error_seed=1))
+    assert [l.mass for l in b.controller_description.links] == [l.mass for l in a.controller_description.links]
+
+
+# --- profiles ---------------------------------------------------------------------------
+
+def test_a_profile_with_a_bad_option_or_value_is_refused_naming_it(d):
+    bad = dataclasses.replace(d, fidelity=(('p', (('friction_factr', 2.0),)),))
+    with pytest.raises(ValueError, match=r'fidelity\.p\.friction_factr: unknown option'):
+        profile(bad, 'p')
+    bad = dataclasses.replace(d, fidelity=(('p', (('friction_factor', -1.0),)),))
+    with pytest.raises(ValueError, match=r'fidelity\.p\.friction_factor: must be'):
+        profile(bad, 'p')
+    with pytest.raises(ValueError, match="no profile named 'nope'"):
+        profile(d, 'nope')
+
+
+def test_the_description_refuses_a_fidelity_section_that_is_not_a_mapping_of_options():
+    import yaml
+    from umis_control.model import default_description_path
+    data = yaml.safe_load(default_description_path().read_text())
+    data.setdefault('fidelity', {})['p'] = {'friction_factor': 'high'}
+    with pytest.raises(DescriptionError, match=r'fidelity\.p\.friction_factor: must be a number'):
+        parse_description(data)
+    data['fidelity'] = ['p']
+    with pytest.raises(DescriptionError, match='fidelity: must be a mapping'):
+        parse_description(data)
