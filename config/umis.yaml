@@ -243,6 +243,19 @@ moves:
     positions: [[2.9677, 2.0966, -1.0120, 0.2, 2.3, 2.2], [2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645]]
     times: [2.0, 4.0]
 
+# The emulated robot's imperfections (umis_sim.fidelity): named profiles of options of the
+# plant, the boards and the controller. Each value's source is under assumptions:.
+fidelity:
+  as_the_robot:                    # the real UMIS of the seed's chapter 10, as far as we know it
+    friction_factor: 2.0           # the arm's friction over the controller's estimate
+    model_error_percent: 10.0      # the controller's masses and inertias off the arm's (+-%)
+    model_error_seed: 1
+    board_phase_seed: 1            # the two control boards' phases against the frame, drawn
+    torque_constant_error_percent: 10.0   # each drive's torque constant off nominal (+-%)
+    torque_constant_seed: 1
+    current_loop_bandwidth: 1000.0 # Hz, the drives' current loop
+    pid_response_time: 0.3         # s, the independent-PID baseline's tuning
+
 assumptions:
   joints.*.drive.encoder_counts_per_rev: >-
     The seed names Netzer absolute hollow-shaft encoders read over BiSS but gives no
@@ -283,6 +296,38 @@ assumptions:
     law of the seed does not compensate it (Coulomb only).
   joints.*.friction.viscous_negative: >-
     Same as viscous_positive.
+  fidelity.as_the_robot.friction_factor: >-
+    The controller compensates the description's Coulomb friction (annex IV's maximum
+    starting torque / 3: the catalogue's typical figure); the arm's own friction is not known
+    (section 10.2) and the catalogue puts a unit anywhere between its typical figure (1/2 to
+    1/3 of the maximum) and the maximum. A factor 2 puts the arm at 2/3 of the catalogue's
+    maximum, inside that spread, so that the controller compensates half of it. It is the
+    one value chosen against table 10.3 (factors 2, 2.5 and 3 were tried: 3 puts the
+    computed-torque errors of axes 1-3 at 1.7-2x the robot's, 2 at 0.7-1.0x). The robot's
+    steady-state errors (table 10.1) all lag the move, as an under-compensated friction
+    makes them (held out: not used to choose it).
+  fidelity.as_the_robot.model_error_percent: >-
+    The seed's own simulation perturbs the masses and inertias by a random percentage
+    (section 9.2; its demo here: 10%); its recommendations say the CATIA model leaves out the
+    arm's cabling. 10% applied to the controller's model (the arm keeps the description's),
+    seed 1.
+  fidelity.as_the_robot.board_phase_seed: >-
+    Section 8 and the recommendations: the two control boards sample and drive
+    independently, not synchronised; which axes each serves is not said: 1-3 and 4-6 are
+    assumed. Each board's phase is drawn in 0..4 servo periods (seed 1).
+  fidelity.as_the_robot.torque_constant_error_percent: >-
+    The drives regulate the phase current (section 8.4); the torque is the motor's torque
+    constant times it, and the seed gives Kt for axis 3 only (table X.1, 0.6159 N*m/A),
+    without a tolerance: +-10% is the usual catalogue tolerance of a motor's torque constant
+    (assumed), drawn per axis (seed 1).
+  fidelity.as_the_robot.current_loop_bandwidth: >-
+    The ELMO Piccolo's current loop is not described in the seed. Its electrical time
+    constant (axis 3: L/R = 2.75 mH / 0.78 ohm = 3.5 ms) is closed by the drive's PI loop;
+    1 kHz is assumed (a current loop must be well above the 400 Hz control loop).
+  fidelity.as_the_robot.pid_response_time: >-
+    The seed gives no gains for its PID baseline (section 10.4.3). The description's 0.2 s
+    triple pole makes it 2-10x stiffer than the robot's on axes 1-5 (table 10.3); 0.3 s is
+    chosen against table 10.3 (0.2, 0.3, 0.4, 0.5 s tried). A tuning, not an imperfection.
   joints.joint_5.limits.dh_offset: >-
     Table 2.2 is in mechanical zero convention: the reference move has theta_5 = 150 deg
     (DH), outside -89..89. A +90 deg offset on axis 5 puts it at +60 deg. Other axes: 0,

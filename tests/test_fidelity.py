@@ -1,16 +1,17 @@
 """The emulated robot's imperfections (umis_sim.fidelity, issue 15): each changes what it
-should."""
+should, and the `as_the_robot` profile's figures against the seed's robot (table 10.3)."""
 import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from umis_control.analysis.tables import SEED
 from umis_control.model import load_description
 from umis_control.model.description_schema import parse_description
 from umis_control.model.errors import DescriptionError
 from umis_sim.board import BoardConfig, JointBoard
-from umis_sim.fidelity import Imperfections, apply, board_phases, profile
+from umis_sim.fidelity import EFFECTS, Imperfections, apply, board_phases, profile, run_move
 from umis_sim.plant import Plant, PlantOptions
 
 
@@ -141,9 +142,67 @@ def test_the_description_refuses_a_fidelity_section_that_is_not_a_mapping_of_opt
     import yaml
     from umis_control.model import default_description_path
     data = yaml.safe_load(default_description_path().read_text())
-    data.setdefault('fidelity', {})['p'] = {'friction_factor': 'high'}
+    data['fidelity']['p'] = {'friction_factor': 'high'}
     with pytest.raises(DescriptionError, match=r'fidelity\.p\.friction_factor: must be a number'):
         parse_description(data)
+    data['assumptions'] = {k: v for k, v in data['assumptions'].items()
+                           if not k.startswith('fidelity.')}
     data['fidelity'] = ['p']
     with pytest.raises(DescriptionError, match='fidelity: must be a mapping'):
         parse_description(data)
+
+
+def test_without_switches_one_effect_back_to_ideal(d):
+    im = profile(d, 'as_the_robot')
+    assert im.without('friction').friction_factor == 1.0
+    assert im.without('sensing').ideal_sensing is True
+    assert im.without('board_phases').board_phase_seed == -1
+    assert im.without('board_phases').friction_factor == im.friction_factor
+    assert set(EFFECTS) >= {'friction', 'model_error', 'board_phases', 'torque_constant',
+                            'current_loop', 'sensing', 'unmodelled_payload'}
+
+
+# --- the profile against the robot (table 10.3) -----------------------------------------
+
+@pytest.fixture(scope='module')
+def robot_runs(d):
+    im = profile(d, 'as_the_robot')
+    return {law: run_move(d, im, law) for law in ('computed_torque', 'independent_pid')}
+
+
+# the figures within a factor 2 of the seed's that the profile reaches (see the README:
+# the computed-torque wrist axes 4 and 6 and the PID's axes 2, 3 and 5 it does not)
+REACHED = {'computed_torque': (1, 2, 3, 5), 'independent_pid': (1, 4, 6)}
+
+
+def test_the_profile_reaches_the_robots_table_10_3_on_these_axes(robot_runs):
+    for law, axes in REACHED.items():
+        run, tables, _ = robot_runs[law]
+        assert not [e for _, e in run.events if str(e).startswith(('aborted', 'stopped'))]
+        for axis in axes:
+            ours, seed = tables['max_joint_error'][axis - 1], SEED['table_10_3'][law][axis - 1]
+            assert 0.5 <= ours / seed <= 2.0, (law, axis, ours, seed)
+
+
+def test_the_profiles_figures_do_not_move(robot_runs):
+    """Lockstep: the same inputs give the same run; these are its figures (rad)."""
+    want = PROFILE_FIGURES
+    for law in want:
+        got = robot_runs[law][1]['max_joint_error']
+        assert got == pytest.approx(want[law], rel=2e-5, abs=1e-9), law
+
+
+def test_friction_makes_the_computed_torque_error_of_axes_1_to_3(d, robot_runs):
+    """The ablation's main line: without the arm's friction above the controller's
+    estimate, axes 1-3 track 5-50x better than with it (and than the robot)."""
+    im = profile(d, 'as_the_robot').without('friction')
+    _, off, _ = run_move(d, im, 'computed_torque')
+    on = robot_runs['computed_torque'][1]
+    for i in range(3):
+        assert off['max_joint_error'][i] < on['max_joint_error'][i] / 4
+
+
+PROFILE_FIGURES = {     # of the profile as shipped (friction_factor 2, pid_response_time 0.3 s)
+    'computed_torque': [0.0150541, 0.010903, 0.00990766, 0.0621828, 0.0141267, 0.0836126],
+    'independent_pid': [0.00835947, 0.00665233, 0.00368221, 0.0139986, 0.0251576, 0.00964759],
+}
