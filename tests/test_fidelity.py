@@ -206,3 +206,24 @@ PROFILE_FIGURES = {     # of the profile as shipped (friction_factor 2, pid_resp
     'computed_torque': [0.0150541, 0.010903, 0.00990766, 0.0621828, 0.0141267, 0.0836126],
     'independent_pid': [0.00835947, 0.00665233, 0.00368221, 0.0139986, 0.0251576, 0.00964759],
 }
+
+
+# --- the graph's nodes take the same options through their parameter schemas ------------
+
+def test_board_and_plant_parameters_carry_the_options_to_the_cores(d):
+    from umis_msgs_py.parameters import ParameterError
+    from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle
+    from umis_sim.plant_loop import PLANT_PARAMETERS, plant_options
+    bc = build_board_cycle(BOARD_PARAMETERS.validate(
+        {'axis': 4, 'encoder_counts_per_rev': 8192, 'torque_factor': 1.05,
+         'current_loop_bandwidth': 1000.0}), d)
+    cfg = bc.board.config
+    assert (cfg.counts_per_rev, cfg.torque_factor, cfg.current_loop_bandwidth) == (8192, 1.05, 1000.0)
+    default = build_board_cycle(BOARD_PARAMETERS.validate({'axis': 4}), d).board.config
+    assert (default.counts_per_rev, default.torque_factor, default.current_loop_bandwidth) == \
+        (d.joints[3].drive.encoder_counts_per_rev, 1.0, 0.0)
+    with pytest.raises(ParameterError, match='torque_factor'):
+        BOARD_PARAMETERS.validate({'axis': 1, 'torque_factor': 2.0})
+    assert plant_options(PLANT_PARAMETERS.validate({'friction_factor': 2.0})).friction_factor == 2.0
+    with pytest.raises(ParameterError, match='friction_factor'):
+        PLANT_PARAMETERS.validate({'friction_factor': -1.0})
