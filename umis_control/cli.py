@@ -242,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_parsers(sub, _finite_float)
     from .cli_sweep import add_parser as add_sweep_parser
     add_sweep_parser(sub)
+    from .cli_bridge import add_parser as add_bridge_parser
+    add_bridge_parser(sub)
     return parser
 
 
