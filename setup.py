@@ -30,6 +30,7 @@ setup(
         'mcap>=1.6,<2',          # recordings; brings zstandard and lz4 for the chunks
         'matplotlib>=3.8',       # umis analyze --plots: the seed's figures as PNG
         'dask[distributed]>=2024.8',   # umis sweep: runs spread over cores or a cluster
+        'foxglove-sdk>=0.30,<0.31',    # umis bridge: the graph live in Foxglove (WebSocket)
     ],
     extras_require={
         'ros': [
@@ -42,6 +43,7 @@ setup(
             # the two independent MCAP readers the recordings are checked against
             'mcap-ros2-support==0.6.0',
             'rosbags==0.11.9',
+            'websockets>=13',      # the Foxglove WebSocket protocol client of the bridge's tests
         ],
     },
     entry_points={

@@ -227,8 +227,10 @@ def test_unstamped_topics_are_logged_at_sim_time(bridged_run):
     clock_samples = s.samples[N.CLOCK]
     assert len(clock_samples) > 300
     assert all(t % PERIOD_NS == 0 for t, _ in clock_samples)
-    assert s.times and all(t % PERIOD_NS == 0 for t in s.times)
-    assert max(s.times) <= clocks[-1] and max(s.times) > clocks[-1] - 0.1e9
+    # the server's time: /clock's as the bridge received it, at most every 10 ms of sim time
+    forwarded = {t for t, _ in clock_samples}
+    assert len(s.times) > 100 and set(s.times[:-1]) <= forwarded
+    assert all(b - a >= 10_000_000 for a, b in zip(s.times, s.times[1:]))
 
 
 def test_unknown_topic_and_busy_port_exit_2(ros_env):
