@@ -7,7 +7,7 @@ CORES = ['umis_control.model', 'umis_control.model.payload', 'umis_control.traje
          'umis_control.analysis', 'umis_control.graph_spec', 'umis_sim.plant', 'umis_sim.board',
          'umis_sim.closed_chain', 'umis_sim.board_cycle', 'umis_sim.lockstep', 'umis_sim.injection',
          'umis_sim.closed_loop',
-         'umis_sim.recorder', 'umis_sim.recording_session', 'umis_sim.replay', 'umis_msgs_py.names',
+         'umis_sim.recorder', 'umis_sim.recording_session', 'umis_sim.foxglove_bridge', 'umis_sim.replay', 'umis_msgs_py.names',
          'umis_msgs_py.isolation', 'umis_msgs_py.liveness', 'umis_msgs_py.bag', 'umis_msgs_py.bag.reader',
          'umis_msgs_py.bag.writer', 'umis_msgs_py.bag.recover', 'umis_msgs_py.message_types',
          'umis_control.trajectory.stream', 'umis_sim.plant_loop', 'umis_sim.board_bus',

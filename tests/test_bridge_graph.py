@@ -65,6 +65,18 @@ class Bridge:
         assert self.url, f'no URL printed: {"".join(self.log)}'
         return self.url
 
+    def wait_matched(self, topics, timeout: float = 60.0):
+        """Until the bridge logs a DDS match with a publisher of each of ``topics``."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            text = ''.join(self.log)
+            if all(f'{t}: 1 publisher(s) matched' in text for t in topics):
+                return
+            assert self.proc.poll() is None, text
+            time.sleep(0.1)
+        raise AssertionError(f'the bridge did not match {topics} within {timeout} s: '
+                             f'{"".join(self.log)[-3000:]}')
+
     def _read(self):
         for line in self.proc.stdout:
             self.log.append(line)
@@ -118,6 +130,8 @@ def bridged_run(ros_env):
         clients.append(ClientThread(urls[1], [N.CONTROLLER_TOOL_POSE], advertise_timeout=30.0))
         for c in clients:
             c.wait_subscribed(40.0)
+        bridges[0].wait_matched(wanted)
+        bridges[1].wait_matched([N.CONTROLLER_TOOL_POSE])
         monitor.spin(1.0)          # the bridge's server matches the subscriptions
         rec = monitor.run_goal(lambda: monitor.send_named('reference'), 'reference', graph, settle=0.3)
         monitor.spin(1.0)          # the last samples through the bridge

@@ -14,6 +14,7 @@ import sys
 import time
 
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -116,9 +117,15 @@ class BridgeNode(Node):
         else:
             def receive(data, forward=self.bridge.forward):
                 forward(topic, data)
-        self.subscribed[topic] = self.create_subscription(cls, topic, receive, qos, raw=True)
+        events = SubscriptionEventCallbacks(matched=lambda info: self._matched(topic, info))
+        self.subscribed[topic] = self.create_subscription(cls, topic, receive, qos, raw=True,
+                                                          event_callbacks=events)
         self.get_logger().info(f'bridging {topic} ({type_name}, log time: '
                                f'{spec.time_source if spec else "-"})')
+
+    def _matched(self, topic: str, info):
+        # the DDS match itself (the graph's topic list can show a publisher not yet matched)
+        self.get_logger().info(f'{topic}: {info.current_count} publisher(s) matched')
 
     def finish(self):
         self.bridge.stop()
