@@ -114,10 +114,11 @@ def test_server_advertises_and_streams_what_it_was_given():
         assert bridge.forward(N.CONTROLLER_JOINT_STATES, b'\x00\x01\x00\x00') is None   # nobody
         client = ClientThread(bridge.url, [N.CONTROLLER_JOINT_STATES, N.BOARDS_DRIVE], 10.0)
         client.wait_subscribed(10.0)
-        deadline = time.monotonic() + 10
-        while bridge.client_count() < 1 and time.monotonic() < deadline:
+        expected = {N.CONTROLLER_JOINT_STATES: 1, N.BOARDS_DRIVE: 1}
+        deadline = time.monotonic() + 10      # the server takes the subscriptions one by one
+        while bridge.subscriptions() != expected and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert bridge.subscriptions() == {N.CONTROLLER_JOINT_STATES: 1, N.BOARDS_DRIVE: 1}
+        assert bridge.subscriptions() == expected
         assert bridge.client_count() == 1
         sent = [_joint_state(1_000_000_000 + 2_500_000 * k, k) for k in range(20)]
         for k, m in enumerate(sent):
