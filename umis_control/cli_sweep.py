@@ -36,7 +36,7 @@ def cmd_sweep(args) -> int:
 def add_parser(sub):
     p = sub.add_parser('sweep', help='many runs over a grid or a random sample of settings, '
                                      'on a Dask cluster, into one table')
-    p.add_argument('spec', help='the sweep (YAML: fixed, grid, sample; see sweeps/table_9_1.yaml)')
+    p.add_argument('spec', help='the sweep (YAML: fixed, grid, sample; example: sweeps/table_9_1.yaml, installed as share/umis/sweeps/)')
     p.add_argument('-o', '--output', default='', help='the table (.csv, or .parquet with pyarrow; '
                    'default: NAME.csv here); a rerun skips the runs already in it')
     p.add_argument('--graph', action='store_true', help='each run as the whole ROS graph on a '
@@ -48,7 +48,7 @@ def add_parser(sub):
     p.add_argument('--serial', action='store_true', help='no cluster: every run in this process')
     p.add_argument('--figure', default='max_x_deviation', help='the column the summary and the '
                    'plot show (default: max_x_deviation, table 9.1)')
-    p.add_argument('--plots', default='', metavar='DIR', help='write the plot(s) into DIR')
+    p.add_argument('--plots', default='', metavar='DIR', help='write the plot(s) into DIR (default: no plots)')
     p.add_argument('--dry-run', action='store_true', help='check the spec, count the runs, exit')
     p.add_argument('--quiet', action='store_true', help='no progress bar')
     p.add_argument('--json', action='store_true', help='the counts and the summary as JSON')
