@@ -231,18 +231,21 @@ def test_unstamped_topics_are_logged_at_sim_time(bridged_run):
     from std_msgs.msg import Float64MultiArray
     clocks = sorted(_ns(m.clock) for m in bridged_run['direct'][N.CLOCK])
     s = bridged_run['all']
-    drives = s.samples[N.BOARDS_DRIVE]
-    assert len(drives) > 300
-    for log_time, payload in drives:
-        # the test's subscriber may miss a /clock (its writer keeps the last one only): bounds
-        assert log_time % PERIOD_NS == 0 and clocks[0] - 0.05e9 <= log_time <= clocks[-1] + PERIOD_NS
-        assert len(deserialize_message(payload, Float64MultiArray).data) > 0
-    # /clock itself: its time; the server time follows it
-    clock_samples = s.samples[N.CLOCK]
+    clock_samples = s.samples[N.CLOCK]                  # /clock through the bridge: its time
     assert len(clock_samples) > 300
     assert all(t % PERIOD_NS == 0 for t, _ in clock_samples)
-    # the server's time: /clock's as the bridge received it, at most every 10 ms of sim time
     forwarded = {t for t, _ in clock_samples}
+    # the same instants as the test's own /clock subscriber (which may miss one: its writer
+    # keeps the last message only)
+    common = forwarded & set(clocks)
+    assert len(common) > 0.9 * len([t for t in clocks if min(forwarded) <= t <= max(forwarded)])
+    drives = s.samples[N.BOARDS_DRIVE]
+    assert len(drives) > 300
+    for log_time, payload in drives:         # sim time: the bridge's latest /clock
+        assert log_time % PERIOD_NS == 0 and min(forwarded) - 0.05e9 <= log_time <= max(forwarded) + PERIOD_NS
+        assert len(deserialize_message(payload, Float64MultiArray).data) > 0
+    assert sum(t in forwarded for t, _ in drives) >= 0.99 * len(drives)
+    # the server's time: /clock's as the bridge received it, at most every 10 ms of sim time
     assert len(s.times) > 100 and set(s.times[:-1]) <= forwarded
     assert all(b - a >= 10_000_000 for a, b in zip(s.times, s.times[1:]))
 
