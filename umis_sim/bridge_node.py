@@ -1,10 +1,11 @@
 """The Foxglove bridge node (`umis bridge`): the graph's topics, live, on a Foxglove WebSocket server.
 
 A shell around :class:`umis_sim.foxglove_bridge.FoxgloveBridge`: it declares the parameters
-(:data:`~umis_sim.foxglove_bridge.BRIDGE_PARAMETERS`), subscribes (raw CDR bytes, QoS matched
-to the publishers' offers as the recorder does) to every topic of the graph as it appears, or
-to the listed ones, and forwards each message. /clock is always taken (the log time of the
-unstamped topics, and the server's time). Bad start-up (port taken, unknown topic): the
+(:data:`~umis_sim.foxglove_bridge.BRIDGE_PARAMETERS`), advertises every topic of the graph as
+it appears (or the listed ones), subscribes to a topic (raw CDR bytes, QoS matched to the
+publishers' offers as the recorder does) once a Foxglove client subscribes to its channel,
+and forwards each message. /clock is always taken (the log time of the unstamped topics, and
+the server's time). Bad start-up (port taken, unknown topic): the
 process prints why and exits 2.
 """
 from __future__ import annotations
@@ -44,11 +45,15 @@ class BridgeNode(Node):
         except BridgeError as exc:
             raise StartupError(str(exc)) from None
         self.subscribed = {}
+        self.pending = {}            # topic -> (class, spec, QoS): advertised, no ROS subscription yet
         self.skipped = set()
         self.waiting_logged = False
         self.started = time.monotonic()
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(params.discovery_period, self.discover, clock=wall)
+        # a topic's ROS subscription is made once a Foxglove client subscribes to its channel
+        # (as foxglove_bridge does): an idle bridge costs the graph nothing but /clock
+        self.create_timer(0.05, self.take_wanted, clock=wall)
         what = ', '.join(self.topics) if self.topics else 'every topic of the graph, as it appears'
         print(f'umis bridge: Foxglove WebSocket server on {self.bridge.url} '
               f'(ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")}); bridging {what}. In Foxglove: '
@@ -73,13 +78,13 @@ class BridgeNode(Node):
         names = self.get_topic_names_and_types()
         wanted = set(self.topics) if self.topics is not None else None
         for topic, types in names:
-            if topic in self.subscribed or topic in self.skipped:
+            if topic in self.subscribed or topic in self.pending or topic in self.skipped:
                 continue
             if topic != N.CLOCK and wanted is not None and topic not in wanted:
                 continue
             self._subscribe(topic, types)
         if (self.topics and not self.waiting_logged and time.monotonic() - self.started > 5.0):
-            missing = [t for t in self.topics if t not in self.subscribed]
+            missing = [t for t in self.topics if t not in self.subscribed and t not in self.pending]
             if missing:
                 self.waiting_logged = True
                 self.get_logger().warning(f'no publisher yet of {", ".join(missing)}: waiting')
@@ -108,7 +113,21 @@ class BridgeNode(Node):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL
                          if policy['durability'] == 'transient_local' else DurabilityPolicy.VOLATILE)
         if topic == N.CLOCK:
-            bridge = self.bridge
+            self._create(topic, cls, spec, qos)
+        else:
+            self.pending[topic] = (cls, spec, qos)
+            self.get_logger().info(f'advertised {topic} ({type_name}, log time: {spec.time_source})')
+
+    def take_wanted(self):
+        if not self.pending:
+            return
+        wanted = self.bridge.subscriptions()
+        for topic in [t for t in self.pending if t in wanted]:
+            self._create(topic, *self.pending.pop(topic))
+
+    def _create(self, topic: str, cls, spec, qos):
+        if topic == N.CLOCK:
+            bridge, forward = self.bridge, spec is not None
 
             def receive(data):
                 bridge.on_clock(data)
@@ -120,8 +139,7 @@ class BridgeNode(Node):
         events = SubscriptionEventCallbacks(matched=lambda info: self._matched(topic, info))
         self.subscribed[topic] = self.create_subscription(cls, topic, receive, qos, raw=True,
                                                           event_callbacks=events)
-        self.get_logger().info(f'bridging {topic} ({type_name}, log time: '
-                               f'{spec.time_source if spec else "-"})')
+        self.get_logger().info(f'bridging {topic} (log time: {spec.time_source if spec else "-"})')
 
     def _matched(self, topic: str, info):
         # the DDS match itself (the graph's topic list can show a publisher not yet matched)
