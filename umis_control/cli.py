@@ -242,6 +242,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_parsers(sub, _finite_float)
     from .cli_sweep import add_parser as add_sweep_parser
     add_sweep_parser(sub)
+    from .cli_console import add_parser as add_console_parser
+    add_console_parser(sub, _finite_float)
     return parser
 
 
