@@ -8,6 +8,7 @@ main thread) reads the core and calls :meth:`ConsoleRos.send_goal` and
 from __future__ import annotations
 
 import collections
+import queue
 import json
 import threading
 import time
@@ -94,6 +95,7 @@ class ConsoleRos:
                                                  qos_profile=topics.SERVICE_QOS)
                               for a in range(1, self.dof + 1)}
         n.create_timer(GRAPH_POLL_PERIOD, self._poll_graph)
+        self._calls = queue.SimpleQueue()      # work of the page's thread for the ROS thread
         self._stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, name='umis-console-ros', daemon=True)
 
@@ -105,6 +107,8 @@ class ConsoleRos:
     def _spin(self):
         while not self._stop.is_set() and self.context.ok():
             try:
+                while not self._calls.empty():
+                    self._calls.get_nowait()()
                 self.executor.spin_once(timeout_sec=0.05)   # never without a timeout
             except Exception:                               # the context ended under it
                 if self.context.ok() and not self._stop.is_set():
@@ -264,7 +268,11 @@ class ConsoleRos:
 
     # --- services ------------------------------------------------------------------------------
     def reset_boards(self, axes=None):
-        """Call every board's reset (std_srvs/Trigger); the answers land in the event log."""
+        """Call every board's reset (std_srvs/Trigger); the answers land in the event log.
+        The calls are made on the ROS thread (their answers come back on its executor)."""
+        self._calls.put(lambda: self._reset_boards(axes))
+
+    def _reset_boards(self, axes=None):
         from std_srvs.srv import Trigger
         for axis in axes or self.reset_clients:
             client = self.reset_clients[axis]
