@@ -30,6 +30,7 @@ setup(
         'mcap>=1.6,<2',          # recordings; brings zstandard and lz4 for the chunks
         'matplotlib>=3.8',       # umis analyze --plots: the seed's figures as PNG
         'dask[distributed]>=2024.8',   # umis sweep: runs spread over cores or a cluster
+        'nicegui>=3.0,<4',       # umis console: the web page; its browser side ships in the wheel
     ],
     extras_require={
         'ros': [
@@ -42,6 +43,8 @@ setup(
             # the two independent MCAP readers the recordings are checked against
             'mcap-ros2-support==0.6.0',
             'rosbags==0.11.9',
+            # the console's browser tests drive the system's Chromium (never its own download)
+            'playwright>=1.50',
         ],
     },
     entry_points={

@@ -31,6 +31,8 @@ SCREENSHOT = os.path.join(os.path.dirname(HERE), 'docs', 'console.png')
 TIMEOUT = 150.0            # s: the whole move on the shared machine, with a margin
 
 if not os.path.exists(CHROMIUM):
+    if os.environ.get('UMIS_REQUIRE_BROWSER'):        # CI (.ci/run): installed by `make browser`
+        raise RuntimeError(f'{CHROMIUM} missing: `make browser` installs it')
     pytest.skip(f'{CHROMIUM} missing (apt-get install -y chromium chromium-driver)',
                 allow_module_level=True)
 

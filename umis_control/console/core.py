@@ -79,8 +79,8 @@ class CycleAssembler:
     ``take_measured(t_ns, q, qdot, tau)``, ``take_error(t_ns, e)``, ``take_tool(t_ns, xyz)``
     each return the row (numpy, time in s) once the three parts of ``t_ns`` are in, else None.
     The desired position is q + e: the controller's error is q_d - q (its tracking_error topic).
-    Parts of cycles older than ``horizon`` completed cycles are dropped and counted (a lost
-    message), so a part that never completes does not stay forever.
+    A part of a cycle older than a completed one is dropped and counted (each topic comes in
+    order, so the rest of that cycle was lost), and at most ``horizon`` cycles wait.
     """
 
     def __init__(self, dof: int, horizon: int = 400):
@@ -88,7 +88,6 @@ class CycleAssembler:
         self.horizon = horizon
         self._parts: Dict[int, dict] = {}
         self.incomplete_dropped = 0
-        self._last_complete = None
 
     def _take(self, t_ns: int, key: str, value):
         parts = self._parts.setdefault(int(t_ns), {})
@@ -96,11 +95,14 @@ class CycleAssembler:
         if len(parts) < 3:
             return None
         del self._parts[int(t_ns)]
-        self._last_complete = t_ns
-        if len(self._parts) > self.horizon:
-            for old in sorted(self._parts)[:len(self._parts) - self.horizon]:
-                del self._parts[old]
-                self.incomplete_dropped += 1
+        # each topic arrives in order: a part of an earlier cycle still waiting now lost the
+        # rest of its cycle (a message dropped); the count cap covers a time that went back
+        stale = [old for old in self._parts if old < t_ns]
+        if len(self._parts) - len(stale) > self.horizon:
+            stale = sorted(self._parts)[:len(self._parts) - self.horizon]
+        for old in stale:
+            del self._parts[old]
+            self.incomplete_dropped += 1
         q, qdot, tau = parts['measured']
         e = parts['error']
         row = np.empty(row_width(self.dof))
