@@ -1,11 +1,13 @@
 """The console's added CPU per controller cycle: the reference move on the lockstep graph,
-without the console and with it (its page open in headless Chromium), alternated.
+without the console, with it alone (its ROS side: no page open) and with its page open in
+headless Chromium, alternated.
 
     python bench/bench_console.py [--runs 3]
 
 CPU is user + system time from /proc of every process of the graph, of the console and of the
 browser, over the move (goal sent to 'succeeded'), divided by the controller cycles of that
-interval (sim time / 2.5 ms). Prints the medians of the runs and the ratio of the graph plus
+interval (sim time / 2.5 ms); the page's redraws are paced by the wall clock, so its share is
+also given per wall second. Prints the medians of the runs and the ratio of the graph plus
 console to the graph alone, measured in the same run of this script.
 """
 import argparse
@@ -59,7 +61,7 @@ def browser_pids(exclude) -> set:
             if 'chrom' in open(f'/proc/{p}/cmdline', 'rb').read().decode(errors='replace')}
 
 
-def one_run(with_console: bool, env) -> dict:
+def one_run(with_console: bool, env, with_page: bool = True) -> dict:
     from umis_control.launcher import GraphOptions, started_graph
     from umis_control.model import load_description
     start = load_description().pose('reference_start')
@@ -78,6 +80,7 @@ def one_run(with_console: bool, env) -> dict:
                 break
             except OSError:
                 time.sleep(0.2)
+    if with_console and with_page:
         from playwright.sync_api import sync_playwright
         pw = sync_playwright().start()
         browser = pw.chromium.launch(executable_path='/usr/bin/chromium', args=CHROMIUM_ARGS)
@@ -93,7 +96,7 @@ def one_run(with_console: bool, env) -> dict:
 
             def snapshot():
                 return (sum(cpu_s(p) for p in graph_pids), sum(cpu_s(p) for p in extra),
-                        sum(cpu_s(p) for p in chrome), mon.last_measured_time)
+                        sum(cpu_s(p) for p in chrome), mon.last_measured_time, time.monotonic())
             s0 = snapshot()
             rec = mon.run_goal(lambda: mon.send_named('reference'), 'reference', graph, settle=0.0)
             s1 = snapshot()
@@ -107,7 +110,9 @@ def one_run(with_console: bool, env) -> dict:
             console.wait(timeout=20)
     cycles = (s1[3] - s0[3]) / 0.0025
     return {'graph_us': 1e6 * (s1[0] - s0[0]) / cycles, 'console_us': 1e6 * (s1[1] - s0[1]) / cycles,
-            'browser_us': 1e6 * (s1[2] - s0[2]) / cycles, 'cycles': cycles}
+            'browser_us': 1e6 * (s1[2] - s0[2]) / cycles, 'cycles': cycles,
+            'console_per_wall_s': (s1[1] - s0[1]) / (s1[4] - s0[4]),
+            'rtf': (s1[3] - s0[3]) / (s1[4] - s0[4])}
 
 
 def main():
@@ -118,25 +123,33 @@ def main():
     env.pop('PYTEST_CURRENT_TEST', None)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
                                            'ROS_LOCALHOST_ONLY', 'RMW_IMPLEMENTATION')})
-    runs = {False: [], True: []}
+    variants = {'without': (False, False), 'console only': (True, False), 'console + page': (True, True)}
+    runs = {k: [] for k in variants}
     for i in range(a.runs):
-        for with_console in (False, True):
-            r = one_run(with_console, env)
-            runs[with_console].append(r)
-            print(f'run {i + 1} {"with" if with_console else "without"} console: '
-                  f'graph {r["graph_us"]:.0f} us/cycle, console {r["console_us"]:.0f}, browser '
-                  f'{r["browser_us"]:.0f} ({r["cycles"]:.0f} cycles)', flush=True)
-    med = {k: {f: statistics.median(r[f] for r in v) for f in ('graph_us', 'console_us', 'browser_us')}
-           for k, v in runs.items()}
-    base = med[False]['graph_us']
-    with_c = med[True]['graph_us'] + med[True]['console_us']
+        for label, (with_console, with_page) in variants.items():
+            for attempt in range(3):    # a starved host may miss the start-up's 90 s: again
+                try:
+                    r = one_run(with_console, env, with_page)
+                    break
+                except Exception as exc:           # noqa: BLE001  (said, then retried)
+                    print(f'run {i + 1} {label}: failed ({str(exc)[:200]}); again', flush=True)
+            else:
+                raise SystemExit(f'{label}: three failed starts in a row')
+            runs[label].append(r)
+            print(f'run {i + 1} {label}: graph {r["graph_us"]:.0f} us/cycle, console '
+                  f'{r["console_us"]:.0f}, browser {r["browser_us"]:.0f} ({r["cycles"]:.0f} cycles, '
+                  f'{r["rtf"]:.2f} x real time)', flush=True)
+    fields = ('graph_us', 'console_us', 'browser_us', 'console_per_wall_s', 'rtf')
+    med = {k: {f: statistics.median(r[f] for r in v) for f in fields} for k, v in runs.items()}
+    base = med['without']['graph_us']
     print(f'\nmedian of {a.runs} runs, CPU per controller cycle (the reference move, lockstep):')
-    print(f'  graph without the console:     {base:8.0f} us')
-    print(f'  graph with the console:        {med[True]["graph_us"]:8.0f} us')
-    print(f'  the console itself:            {med[True]["console_us"]:8.0f} us')
-    print(f'  the browser showing the page:  {med[True]["browser_us"]:8.0f} us')
-    print(f'  ratio (graph + console) / graph alone: {with_c / base:.3f}'
-          f'  (with the browser: {(with_c + med[True]["browser_us"]) / base:.3f})')
+    print(f'  graph without the console:        {base:8.0f} us   ({med["without"]["rtf"]:.2f} x real time)')
+    for label in ('console only', 'console + page'):
+        m = med[label]
+        print(f'  {label + ":":16s} graph {m["graph_us"]:6.0f} us, console {m["console_us"]:6.0f} us '
+              f'({100 * m["console_per_wall_s"]:.0f}% of a core), browser {m["browser_us"]:6.0f} us; '
+              f'(graph + console) / graph alone {(m["graph_us"] + m["console_us"]) / base:.3f} '
+              f'({m["rtf"]:.2f} x real time)')
 
 
 if __name__ == '__main__':

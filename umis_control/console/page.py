@@ -97,12 +97,11 @@ class Console:
         self.settings = settings
         self.description, self.model = description, model
         self.ros, self.buffer, self.board, self.tracker = ros, buffer, board, tracker
-        frames = forward_kinematics(model, np.array(description.pose(description.poses[0][0]))
-                                    if description.poses else np.zeros(model.dof))
-        pts = arm_points(frames)
-        self.reach = math.ceil(12.5 * max(0.2, float(np.abs(pts).max()))) / 10.0   # m, 0.1 m steps
-        start = next((p for n, p in description.poses if n == 'reference_start'),
+        # the fields' defaults: the first move's start (the seed's pose (3.91) for UMIS)
+        start = next((m.start for m in description.moves if m.start is not None),
                      description.poses[0][1] if description.poses else [0.0] * model.dof)
+        pts = arm_points(forward_kinematics(model, np.array(start)))
+        self.reach = math.ceil(12.5 * max(0.2, float(np.abs(pts).max()))) / 10.0   # m, 0.1 m steps
         self.default_joints = _fmt_vec(start)
         self.default_pose = _fmt_vec(pose_to_xyz_euler(tool_pose(model, np.array(start))))
 
@@ -152,7 +151,8 @@ class Console:
                                 'move', m.name, None, goal_error)).props('no-caps') \
                                 .classes(f'umis-move-{m.name}')
                     with ui.row().classes('w-full items-end no-wrap'):
-                        joints_in = ui.input('joint goal q1..q6 (rad)', value=self.default_joints) \
+                        joints_in = ui.input(f'joint goal q1..q{self.model.dof} (rad)',
+                                             value=self.default_joints) \
                             .classes('grow umis-joint-goal')
                         joints_t = ui.input('duration (s)', value='4.0').classes('w-20 umis-joint-duration')
                         ui.button('send joints', on_click=lambda: self._send(
@@ -222,7 +222,7 @@ class Console:
             if not len(rows):
                 return
             end = float(rows[-1, 0])
-            lo = max(0.0, end - state['window']) if end < state['window'] else end - state['window']
+            lo = max(0.0, end - state['window'])
             t = rows[:, 0]
             for i, key in enumerate(state['selection']):
                 col = self.buffer.signal(key).column
