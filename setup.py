@@ -32,6 +32,7 @@ setup(
         'matplotlib>=3.8',       # umis analyze --plots: the seed's figures as PNG
         'dask[distributed]>=2024.8',   # umis sweep: runs spread over cores or a cluster
         'foxglove-sdk>=0.30,<0.31',    # umis bridge: the graph live in Foxglove (WebSocket)
+        'nicegui>=3.0,<4',       # umis console: the web page; its browser side ships in the wheel
     ],
     extras_require={
         'ros': [
@@ -47,6 +48,8 @@ setup(
             # the colcon test: builds the package in a temporary workspace (colcon from PyPI)
             'colcon-common-extensions>=0.3',
             'websockets>=13',      # the Foxglove WebSocket protocol client of the bridge's tests
+            # the console's browser tests drive the system's Chromium (never its own download)
+            'playwright>=1.50',
         ],
     },
     entry_points={

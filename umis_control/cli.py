@@ -306,6 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub)
     from .cli_bridge import add_parser as add_bridge_parser
     add_bridge_parser(sub)
+    from .cli_console import add_parser as add_console_parser
+    add_console_parser(sub, _finite_float)
     for p in [parser, *sub.choices.values()]:     # every subcommand states its defaults
         p.formatter_class = DefaultsHelpFormatter
     return parser
