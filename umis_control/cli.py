@@ -213,6 +213,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--record', default='', metavar='FILE',
                    help='MCAP file of the run (default: recordings/up_<date>_<time>.mcap)')
     p.add_argument('--no-record', action='store_true', help='run without the recorder')
+    p.add_argument('--serve', action='store_true',
+                   help='start the graph with the arm at --move\'s start pose and hold it until '
+                        'Ctrl-C, for umis move/stop/pose/status (no recorder unless --record)')
     _add_isolation(p)
     _add_common(p)
     p.set_defaults(func=cmd_up)
@@ -240,6 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_recording import add_parsers
     add_parsers(sub, _finite_float)
+    from .cli_operator import add_parsers as add_operator_parsers
+    add_operator_parsers(sub, _finite_float)
     from .cli_sweep import add_parser as add_sweep_parser
     add_sweep_parser(sub)
     return parser
@@ -275,6 +280,14 @@ def cmd_up(args) -> int:
                            unmodelled_payload_mass=args.unknown_payload,
                            separate_boards=args.separate_boards, log_dir=args.log_dir,
                            domain=args.domain, network=args.network)
+    if args.serve:
+        from .run import serve
+        if args.record:
+            import os
+            if os.path.exists(args.record):
+                raise CliError(f'--record {args.record}: exists already (nothing was overwritten)')
+            options.record = args.record
+        return serve(options, args.move)
     if not args.no_record:
         import os
         from .run import default_record_dir

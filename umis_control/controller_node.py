@@ -61,6 +61,9 @@ class ControllerNode(Node):
         self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.REFERENCE_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, topics.DIAGNOSTICS_QOS)
+        # the goal id of each move, from the trajectory node's acceptance (its start instant)
+        self.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self.on_trajectory_status,
+                                 topics.STATUS_QOS)
         self.create_timer(CHECK_PERIOD, self.check_liveness)
         self.get_logger().info(controller.summary)
 
@@ -120,6 +123,12 @@ class ControllerNode(Node):
             if axis is not None:
                 self.core.set_board_fault(axis, (st.message or 'fault')
                                           if topics.level_of(st) >= topics.LEVEL_ERROR else None)
+
+    def on_trajectory_status(self, msg: DiagnosticArray):
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if values.get('state') == 'accepted' and values.get('start_ns') and values.get('goal_id'):
+                self.core.note_goal(values['start_ns'], values['goal_id'])
 
     def check_liveness(self):
         """Is a waited-for peer still on the graph? (the middleware's answer, not a timeout)"""

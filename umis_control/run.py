@@ -22,7 +22,7 @@ from umis_control.launcher import GraphError, GraphOptions, started_graph
 from umis_control.model import load_description
 from umis_control.model.robot import RobotModel
 
-__all__ = ['run_move', 'demo']
+__all__ = ['run_move', 'demo', 'serve']
 
 
 def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float = 0.5,
@@ -78,6 +78,41 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
             out['true_deviation'] = max_x_deviation(model, rec.times, rec.q_true, rec.ref_times,
                                                     rec.tool_desired, rec.start_time, rec.duration)
     return out
+
+
+def serve(options: GraphOptions, move: str = 'reference', out=print) -> int:
+    """`umis up --serve`: start the graph with the arm at ``move``'s start pose, wait until
+    the controller holds it, say how to reach it, and keep it holding until Ctrl-C (then every
+    process is ended, by PID). Sim time runs freely (no gate): the commands' goals start on
+    the next cycles. Returns the exit code (4: a node died)."""
+    import sys
+    description = load_description(options.config or None)
+    named = description.move(move)            # KeyError names the known moves
+    options = replace(options, first_goal_at=0.0)
+    if options.initial_positions is None and named.start is not None:
+        options = replace(options, initial_positions=tuple(named.start))
+    with started_graph(options, None, record_signals=False) as (graph, monitor, env):
+        monitor.wait_for_graph(graph, hold=0.5)
+        domain = env.get('ROS_DOMAIN_ID', '0')
+        rng = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+        start = ', '.join(f'{q:.4f}' for q in options.initial_positions or ())
+        out(f'[umis] the graph holds the arm at [{start}] ({move}\'s start), {options.mode}; '
+            f'ROS domain {domain}, discovery {rng}; logs in {graph.log_dir}'
+            + (f'; recording {options.record}' if options.record else ''))
+        out(f'[umis] from another terminal:\n'
+            f'  export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE={rng}\n'
+            f'  umis status; umis move {move}; umis pose --watch; umis stop\n'
+            f'[umis] Ctrl-C stops the graph')
+        sys.stdout.flush()
+        from rclpy.executors import ExternalShutdownException
+        try:
+            while True:
+                monitor.spin(0.5)
+                graph.check_alive()
+        except (KeyboardInterrupt, ExternalShutdownException):   # Ctrl-C (rclpy's handler: the latter)
+            out('[umis] stopping the graph ...')
+    out('[umis] every node stopped')
+    return 0
 
 
 def _from_recording(model, path: str, rec, counts: dict) -> dict:

@@ -2,7 +2,8 @@
 
     ros2 run umis trajectory
 
-Goals (standard messages): a joint trajectory (``JointTrajectory``; several points are via
+Goals: requests of the goal-request protocol on ``/umis/trajectory/goal`` (JSON with the
+client's ``goal_id``: umis_control.trajectory.goal_request), or standard messages: a joint trajectory (``JointTrajectory``; several points are via
 points), a tool pose (``PoseStamped`` in ``base_link``, reached in ``pose_duration`` s), a
 Cartesian trajectory (``MultiDOFJointTrajectory``: one transform per point, the tool), or the
 name of a move of the config (``String``). The logic (planning and checking a goal, the
@@ -61,6 +62,7 @@ class TrajectoryNode(Node):
         self.create_subscription(PoseStamped, topics.POSE_GOAL, self.on_pose_goal, 10)
         self.create_subscription(MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, self.on_cartesian_goal, 10)
         self.create_subscription(String, topics.NAMED_GOAL, self.on_named_goal, 10)
+        self.create_subscription(String, topics.GOAL_REQUEST, self.on_goal_request, topics.GOAL_QOS)
         self.create_timer(CHECK_PERIOD * 5, self.check_peers)
         self.publish(self.core.initial_status())
 
@@ -105,6 +107,10 @@ class TrajectoryNode(Node):
     def on_named_goal(self, msg: String):
         name = msg.data.strip(' \t\r\n')       # exact: no Unicode look-alike spaces dropped
         self.publish(self.core.take_goal(f'named:{name}', lambda q0: self.core.plan_named(q0, name)))
+
+    def on_goal_request(self, msg: String):
+        """The goal-request protocol: JSON with the client's goal_id (the core checks it)."""
+        self.publish(self.core.take_request(msg.data))
 
     # --- outputs: core records to messages ------------------------------------------------
     def publish(self, records):

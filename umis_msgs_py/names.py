@@ -18,6 +18,9 @@ JOINT_GOAL = '/umis/trajectory/joint_goal'            # trajectory_msgs/JointTra
 POSE_GOAL = '/umis/trajectory/pose_goal'              # geometry_msgs/PoseStamped
 CARTESIAN_GOAL = '/umis/trajectory/cartesian_goal'    # trajectory_msgs/MultiDOFJointTrajectory
 NAMED_GOAL = '/umis/trajectory/named_goal'            # std_msgs/String: a move of the config
+# the goal-request protocol (std_msgs/String, one JSON object with a client-chosen goal_id;
+# reliable, transient local, keep last 100: umis_control.trajectory.goal_request)
+GOAL_REQUEST = '/umis/trajectory/goal'
 # the sample at header.stamp (points[0]) and the move's last point (points[1]); no points:
 # no move at header.stamp (lockstep: the controller's cycle waits until the stream covers it)
 REFERENCE = '/umis/trajectory/reference'              # trajectory_msgs/JointTrajectory

@@ -30,6 +30,11 @@ OBSERVED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
 STATUS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# the goal-request topic: a request published before the trajectory node is up (or before
+# discovery has matched) is delivered when it comes; the node acts on each goal id once
+GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # services: every call queued and answered (the default depth of 10 dropped most of 100
 # concurrent reset calls without a reply)
 SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,

@@ -79,6 +79,10 @@ def build_controller(p, description) -> Controller:
                       f'at {description.control.rate:g} Hz')
 
 
+# the events that end a move: their status carries the move's largest errors
+MOVE_ENDS = (Event.FINISHED, Event.ABORTED, Event.STOPPED, Event.HALTED)
+
+
 def status_report(cycle: ControllerCycle, result, law: str, gains: str):
     """(level, message, values, log): the status of a cycle. ``level`` is 'ok', 'warn' or
     'error'; ``values`` the (key, value) pairs; ``log`` (level, text) or None."""
@@ -99,5 +103,9 @@ def status_report(cycle: ControllerCycle, result, law: str, gains: str):
               ('event_reason', result.event_reason), ('move_id', result.move_id),
               ('law', law), ('gains', gains), ('reason', sup.stop_reason),
               ('implausible_samples', json.dumps(cycle.encoder_check.rejected.tolist())),
-              ('hold_position', json.dumps([float(x) for x in sup.hold_position]))]
+              ('hold_position', json.dumps([float(x) for x in sup.hold_position])),
+              ('goal_id', cycle.goal_ids.get(result.move_id, ''))]
+    if kind in MOVE_ENDS and result.move_id and sup.move_max_error is not None:
+        values += [('move_max_joint_error', json.dumps([float(x) for x in sup.move_max_error])),
+                   ('move_max_tool_deviation', repr(float(sup.move_max_tool)))]
     return level, result.event or str(result.mode), values, log

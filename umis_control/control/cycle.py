@@ -86,6 +86,8 @@ class ControllerCycle:
         self.rejected_references = 0            # samples that could not be followed
         self.last_reference: Optional[ReferenceSample] = None
         self.refused_references = {}            # stamp ns -> why its sample was refused
+        self.idle_instants = set()              # stamps the stream covered with "no move"
+        self.goal_ids = {}                      # move id (its start, ns) -> the client's goal id
 
     # --- inputs ------------------------------------------------------------------------
     def report_problem(self, axis, q: float, qd: float) -> str:
@@ -168,7 +170,16 @@ class ControllerCycle:
                 return self.refuse_reference(t, problem)
             self.references[t] = sample
             self.last_reference = sample
+        elif t > self.last_cycle_ns:
+            self.idle_instants.add(t)           # "no move at t" (inside a move: a stop)
         return self._covered(t)
+
+    def note_goal(self, move_id: str, goal_id: str):
+        """The goal id of the move that starts at ``move_id`` (the trajectory node's accepted
+        status): the events of that move carry it. The last 100 are kept."""
+        self.goal_ids[move_id] = goal_id
+        if len(self.goal_ids) > 100:
+            del self.goal_ids[next(iter(self.goal_ids))]
 
     def refuse_reference(self, t: int, problem: str) -> List[CycleOutput]:
         """The stream's message for instant ``t`` cannot be followed (``problem`` says why):
@@ -241,7 +252,7 @@ class ControllerCycle:
         waiting = self.lockstep and (
             (self.stream_alive and self.stream_covered_ns < t)       # the stream has not reached t
             or (t not in self.references and t not in self.refused_references
-                and self.reference_due(t) and self.tracking))
+                and t not in self.idle_instants and self.reference_due(t) and self.tracking))
         if waiting:
             self.pending = t
             return []
@@ -333,8 +344,13 @@ class ControllerCycle:
         refused = self.refused_references.pop(t, '')
         for old in [k for k in self.refused_references if k < t]:
             del self.refused_references[old]
+        halted = (reference is None and t in self.idle_instants and self.reference_due(t)
+                  and self.tracking)
+        if self.idle_instants:
+            self.idle_instants = {k for k in self.idle_instants if k > t}
         started = time.perf_counter()
-        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems), refused)
+        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems), refused,
+                                       halted)
         self.compute_times.append(time.perf_counter() - started)
         if len(self.compute_times) > 100000:
             del self.compute_times[:50000]

@@ -12,6 +12,10 @@ what is wrong with the board data (a board in fault, data too old). Modes:
   dropped and the arm holds where it was measured; a new move is accepted only once the
   data is good again (:meth:`Supervisor.data_good` returns to ``holding``).
 
+A move whose stream ends before its last sample (the trajectory node covers an instant of the
+move with "no move": an operator's stop request) is halted: the arm holds where it was
+measured, event ``halted`` (its own outcome, not a fault: the mode is ``holding``).
+
 A move succeeds ("finished") only within its tolerances (:class:`Tolerances`, the config's
 ``control.tolerances``): a joint beyond its path tolerance or the tool beyond its deviation
 while the move runs, or a joint not within its goal tolerance ``goal_time`` after the end,
@@ -20,6 +24,7 @@ that drifts beyond the hold tolerance from where it started is reported ("drifti
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum
 from typing import Optional
@@ -54,6 +59,7 @@ class Event(_Named):
     ABORTED = 'aborted'        # outside its tolerances, or the stream late (reason: the figure)
     RECOVERED = 'recovered'
     DRIFTING = 'drifting'      # a hold drifting beyond its tolerance (reason: the figure)
+    HALTED = 'halted'          # the stream ended the move early (a stop request): holding
 
 
 @dataclass(frozen=True)
@@ -131,6 +137,10 @@ class Supervisor:
         self._last_sample: Optional[ReferenceSample] = None
         self.missed_samples = 0                 # tracking, no sample for the instant (real time)
         self.max_missed = 4                     # in a row: the stream's lead; then the move stops
+        # the current (or last) move's largest |q_d - q| per joint and tool deviation (m) over
+        # its samples: bookkeeping for the status, never an input of the law
+        self.move_max_error: Optional[np.ndarray] = None
+        self.move_max_tool = float('nan')
 
     def _start_hold(self, q):
         self._hold_anchor = np.array(q, dtype=float)
@@ -138,10 +148,13 @@ class Supervisor:
 
     def _path_violation(self, q, q_d) -> str:
         tol = self.tolerances
-        text = _beyond(q_d - q, tol.path, 'path error')
-        if not text and tol.tool > 0 and self._tool is not None:
+        error = q_d - q
+        self.move_max_error = np.maximum(self.move_max_error, np.abs(error))
+        text = _beyond(error, tol.path, 'path error')
+        if self._tool is not None:
             deviation = float(np.linalg.norm(self._tool(q) - self._tool(q_d)))
-            if deviation > tol.tool:
+            self.move_max_tool = max(self.move_max_tool, deviation)
+            if not text and tol.tool > 0 and deviation > tol.tool:
                 text = f'tool deviation {deviation:.4g} m > {tol.tool:.4g} m'
         return text
 
@@ -164,15 +177,23 @@ class Supervisor:
         return _event(Event.ABORTED, reason)
 
     def cycle(self, t: float, q, qd, reference: Optional[ReferenceSample] = None,
-              problem: str = '', refused: str = '') -> CycleResult:
+              problem: str = '', refused: str = '', halted: bool = False) -> CycleResult:
         """One cycle. ``problem``: a fault (the move stops, STOPPED until it clears);
         ``refused``: the instant's reference sample was refused (the move in progress is
-        aborted with that reason; the arm holds where measured)."""
+        aborted with that reason; the arm holds where measured); ``halted``: the stream said
+        "no move" at an instant of the move being tracked (a stop request): the move ends
+        here, the arm holds where measured (event ``halted``)."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         event = ('', None, '')
         if refused and not problem and self.mode in (Mode.TRACKING, Mode.SETTLING):
             event = self._abort(q, f'reference refused: {refused}')
             reference = None
+        elif halted and not problem and reference is None and self.mode is Mode.TRACKING:
+            self.hold_position = q.copy()
+            self.mode, self.aborted_move = Mode.HOLDING, self.move_id
+            self._start_hold(q)
+            event = _event(Event.HALTED, f'the stream ended the move at t = {t:.4f} s (a stop '
+                                         'request): holding where measured')
         if self.mode is Mode.WAITING:         # first data: hold where the arm is
             self.hold_position = q.copy()
             self.law.reset()
@@ -197,6 +218,8 @@ class Supervisor:
         if reference is not None and self.mode in (Mode.HOLDING, Mode.TRACKING, Mode.SETTLING):
             if self.mode is not Mode.TRACKING or reference.move_id != self.move_id:
                 event = _event(Event.STARTED)
+                self.move_max_error = np.zeros_like(q)
+                self.move_max_tool = 0.0 if self._tool is not None else math.nan
             self.mode, self.move_id = Mode.TRACKING, reference.move_id
             self._last_sample, self.missed_samples = reference, 0
             q_d, qd_d, qdd_d = reference.q, reference.qd, reference.qdd

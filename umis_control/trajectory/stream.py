@@ -14,6 +14,11 @@ Inputs:
   methods plan the goals of the standard messages from arrays. A goal is planned and checked
   in full; a rejected one changes nothing. An accepted move starts on the first cycle the
   stream has not covered yet, at least ``lead_cycles + 1`` cycles after the clock.
+* :meth:`ReferenceStream.take_request`: a request of the goal-request protocol (JSON text,
+  :mod:`umis_control.trajectory.goal_request`): a goal with the client's ``goal_id``, acted on
+  once per id, or a stop: the active move's stream ends at the next instant it has not
+  covered, the controller halts it there (the arm holds where measured) and the goal ends
+  ``stopped``.
 * :meth:`ReferenceStream.take_controller_status`: one controller status (its key/values):
   its mode and hold position (where a new move starts), its events about our move.
 * :meth:`ReferenceStream.check_peers`: which peers are on the graph; a peer seen once that
@@ -39,9 +44,11 @@ from typing import Callable, Dict, Mapping, Optional
 import numpy as np
 
 from umis_control.control.supervisor import Event, Mode
+from umis_control.model import pose_from_xyz_euler
 from umis_msgs_py.names import BASE_FRAME
 from umis_msgs_py.parameters import Parameter, ParameterSchema
 
+from .goal_request import GoalRequest, GoalTable, RequestError, parse_request, raw_canonical
 from .plan import (GoalRejected, Trajectory, check_trajectory, plan_cartesian_move,
                    plan_joint_move, plan_named_move)
 
@@ -91,6 +98,7 @@ class GoalState(_Named):
     SUCCEEDED = 'succeeded'
     ABORTED = 'aborted'
     REJECTED = 'rejected'
+    STOPPED = 'stopped'          # ended by a stop request; the arm holds where measured
 
 
 class Level(_Named):
@@ -132,6 +140,7 @@ class _Move:
     peaks: dict
     info: dict                   # the trajectory's info without arrays (status, log)
     start_ns: Optional[int] = None     # None: to be scheduled at the next clock
+    stop_id: str = ''                  # a stop request's id: no more samples are streamed
 
 
 def check_frame(frame_id: str):
@@ -165,6 +174,7 @@ class ReferenceStream:
             if first_goal_at > 0 else None      # closed until the first goal comes
         self.gate_announced = False
         self.peers_seen = set()                 # names of PEER_CONSEQUENCES seen on the graph
+        self.goals = GoalTable()                # the requests' goal ids, each acted on once
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -190,12 +200,19 @@ class ReferenceStream:
         if move is None or move.start_ns is None:
             return self._flush()
         ours = values.get('move_id') == str(move.start_ns)
+        errors = {k[len('move_'):]: values[k] for k in ('move_max_joint_error', 'move_max_tool_deviation')
+                  if ours and values.get(k)}
         if kind == Event.FINISHED and ours:
             self.move = None
-            self._status(GoalState.SUCCEEDED, Level.INFO, '', goal_id=move.goal_id)
+            self._status(GoalState.SUCCEEDED, Level.INFO, '', goal_id=move.goal_id, **errors)
+        elif kind == Event.HALTED and ours:
+            self.move = None
+            self._log(Level.INFO, f'goal {move.goal_id} stopped (request {move.stop_id}): {reason}')
+            self._status(GoalState.STOPPED, Level.INFO, f'stopped by request {move.stop_id}: {reason}',
+                         goal_id=move.goal_id, stop_id=move.stop_id, **errors)
         elif kind == Event.STOPPED or (kind == Event.ABORTED and ours):
             self.move = None                    # aborted: outside its tolerances, the controller holds
-            self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id)
+            self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id, **errors)
         return self._flush()
 
     def check_peers(self, present: Mapping[str, bool]) -> list:
@@ -218,21 +235,19 @@ class ReferenceStream:
                 self._status(GoalState.IDLE, Level.ERROR, reason)
         return self._flush()
 
-    def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory]) -> list:
+    def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory],
+                  goal_id: Optional[str] = None) -> list:
+        """A goal; ``goal_id`` None: the node makes one (``KIND-N``, the typed goal topics)."""
         self.goal_count += 1
-        goal_id = f'{kind}-{self.goal_count}'
-        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
+        if goal_id is None:
+            goal_id = f'{kind}-{self.goal_count}'
         try:
             q0 = self._start_state()
             trajectory = plan(q0)
             peaks = check_trajectory(self.model, trajectory, self.check_singularities)
         except (GoalRejected, ValueError, KeyError) as exc:
-            reason = str(exc).strip('"\'')
-            self._log(Level.ERROR, f'goal {goal_id} rejected: {reason}')
-            self._status(GoalState.REJECTED, Level.ERROR, reason, goal_id=goal_id)
-            if gate is not None and self.now_ns is not None:
-                self._mark_idle()
-            return self._flush()
+            return self._reject(goal_id, str(exc).strip('"\''))
+        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
         # planning took wall time while sim time ran on: the start is set at the next clock,
         # or, the first goal behind a closed gate, on the cycle after the gate
         self.move = _Move(trajectory, goal_id, peaks,
@@ -241,6 +256,90 @@ class ReferenceStream:
         if gate is not None:
             self._schedule(gate + self.period_ns)
             self._stream()
+        return self._flush()
+
+    def _reject(self, goal_id: str, reason: str) -> list:
+        """A goal rejected: nothing changes but the gate (the first goal opens it)."""
+        gate, self.gate_ns = self.gate_ns, None
+        self._log(Level.ERROR, f'goal {goal_id or "(no goal_id)"} rejected: {reason}')
+        self._status(GoalState.REJECTED, Level.ERROR, reason, goal_id=goal_id)
+        if gate is not None and self.now_ns is not None:
+            self._mark_idle()
+        return self._flush()
+
+    def take_request(self, text: str) -> list:
+        """A request of the goal-request protocol (the JSON text of ``/umis/trajectory/goal``).
+        Each goal id is acted on once: the same request again is ignored (a transient-local
+        re-delivery), the id with other content is rejected; a malformed request is rejected
+        naming the key and value (``goal_id`` '' when none could be read)."""
+        try:
+            request = parse_request(text, self.model.dof)
+        except RequestError as exc:
+            if exc.goal_id:
+                verdict = self.goals.admit(exc.goal_id, raw_canonical(text))
+                if verdict == GoalTable.REPEAT:
+                    return self._flush()
+                if verdict == GoalTable.CONFLICT:
+                    return self._reject(exc.goal_id, self._conflict(exc.goal_id))
+            return self._reject(exc.goal_id, str(exc))
+        verdict = self.goals.admit(request.goal_id, request.canonical)
+        if verdict == GoalTable.REPEAT:
+            self._log(Level.INFO, f'goal {request.goal_id}: delivered again; acted on already, ignored')
+            return self._flush()
+        if verdict == GoalTable.CONFLICT:
+            return self._reject(request.goal_id, self._conflict(request.goal_id))
+        if request.kind == 'stop':
+            return self.stop(request.goal_id)
+        return self.take_goal(request.kind, lambda q0: self.plan_request(q0, request), request.goal_id)
+
+    def _conflict(self, goal_id: str) -> str:
+        first = self.goals.first(goal_id)
+        return (f'goal_id {goal_id}: used already for another request ({first[:160]}); '
+                'a goal id names one request: choose a new one')
+
+    def plan_request(self, q0, request: GoalRequest) -> Trajectory:
+        duration = request.duration if request.duration is not None else self.pose_duration
+        if request.kind == 'move':
+            return self.plan_named(q0, request.move)
+        if request.kind == 'joints':
+            return self.plan_joint(q0, self.joint_names, [list(request.positions)], [duration])
+        if request.kind == 'pose':
+            return self.plan_cartesian(q0, [pose_from_xyz_euler(*request.positions)], [duration])
+        if request.via_kind == 'joints':
+            return self.plan_joint(q0, self.joint_names, [list(p) for p in request.via_points],
+                                   request.via_times)
+        return self.plan_cartesian(q0, [pose_from_xyz_euler(*p) for p in request.via_points],
+                                   request.via_times)
+
+    def stop(self, stop_id: str) -> list:
+        """A stop request: the active move's stream ends at the next instant not covered yet;
+        the controller halts the move there (it holds where measured) and the goal ends
+        ``stopped``. The request itself succeeds at once, naming the goal it stops."""
+        move = self.move
+        if move is None:
+            self._status(GoalState.SUCCEEDED, Level.INFO, 'no active move: nothing to stop',
+                         goal_id=stop_id, stopped_goal='')
+        elif move.stop_id:
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} is stopping already '
+                         f'(request {move.stop_id})', goal_id=stop_id, stopped_goal=move.goal_id)
+        elif move.start_ns is None or self.next_index == 0:       # nothing streamed: it ends here
+            self.move = None
+            self._log(Level.INFO, f'goal {move.goal_id} stopped (request {stop_id}) before its first sample')
+            self._status(GoalState.STOPPED, Level.INFO, f'stopped by request {stop_id} before its '
+                         'first sample', goal_id=move.goal_id, stop_id=stop_id)
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'stopped goal {move.goal_id}',
+                         goal_id=stop_id, stopped_goal=move.goal_id)
+        elif self.next_index >= len(move.trajectory):
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} has streamed every '
+                         'sample: it ends on its own', goal_id=stop_id, stopped_goal='')
+        else:
+            move.stop_id = stop_id
+            at = self.covered_ns + self.period_ns
+            self._log(Level.INFO, f'goal {move.goal_id}: stop request {stop_id}: its stream ends at '
+                                  f't = {at * 1e-9:.4f} s')
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} stops at '
+                         f't = {at * 1e-9:.4f} s', goal_id=stop_id, stopped_goal=move.goal_id,
+                         stop_time=f'{at * 1e-9:.4f}')
         return self._flush()
 
     # --- goals from arrays (the node parses the messages) ----------------------------------
@@ -317,7 +416,7 @@ class ReferenceStream:
         self._log(Level.INFO, f'goal {move.goal_id} accepted: {trajectory.kind} move of '
                               f'{trajectory.duration:g} s from t = {start_ns * 1e-9:.4f} s {move.info}')
         self._status(GoalState.ACCEPTED, Level.INFO, '', goal_id=move.goal_id,
-                     start_time=f'{start_ns * 1e-9:.4f}', duration=f'{trajectory.duration:g}',
+                     start_time=f'{start_ns * 1e-9:.4f}', start_ns=start_ns, duration=f'{trajectory.duration:g}',
                      kind=trajectory.kind, peak_torque=np.round(move.peaks['peak_torque'], 1).tolist(),
                      **move.info)
 
@@ -344,6 +443,8 @@ class ReferenceStream:
         if self.move.start_ns is None:
             self._schedule()
         move = self.move
+        if move.stop_id:                          # stopped: the instants ahead are "no move"
+            return
         horizon = self.now_ns + self.lead_cycles * self.period_ns
         while self.next_index < len(move.trajectory):
             k = self.next_index

@@ -1,0 +1,200 @@
+"""The operator's client node (ROS side of `umis move`, `stop`, `pose`, `status`, `reset`,
+`fault`): it joins a running graph, sends goal requests, follows their statuses, reads the
+arm's pose and the nodes' states, and calls the boards' services.
+
+The graph is found on ``ROS_DOMAIN_ID`` (or ``--domain``) with the discovery range of
+``ROS_AUTOMATIC_DISCOVERY_RANGE`` (unset: LOCALHOST, as ``umis up`` starts its graph; ``--network``:
+SUBNET). The protocol is umis_control.trajectory.goal_request's; this module only moves
+messages.
+"""
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import time
+from typing import Callable, Optional
+
+__all__ = ['OperatorClient', 'fresh_goal_id', 'graph_environment', 'END_STATES']
+
+END_STATES = ('succeeded', 'aborted', 'stopped', 'rejected')
+CLIENT_PREFIX = 'umis_cli_'          # the client's node name: not a node of the graph
+
+
+def fresh_goal_id(prefix: str = 'umis') -> str:
+    """A goal id no other client will choose: prefix, process id, 48 random bits."""
+    return f'{prefix}-{os.getpid()}-{secrets.token_hex(6)}'
+
+
+def graph_environment(domain: Optional[int] = None, network: Optional[bool] = None) -> dict:
+    """The middleware's variables for the client (set in this process before rclpy.init):
+    ``domain`` None: ROS_DOMAIN_ID (unset: 0); ``network`` None: ROS_AUTOMATIC_DISCOVERY_RANGE
+    (unset: LOCALHOST, the range of ``umis up``'s graphs)."""
+    env = {}
+    if domain is not None:
+        env['ROS_DOMAIN_ID'] = str(domain)
+    if network is not None:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET' if network else 'LOCALHOST'
+    elif not os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').strip():
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return env
+
+
+class OperatorClient:
+    """One node on the graph; ``spin(s)`` lets its subscriptions take what has come."""
+
+    def __init__(self, domain: Optional[int] = None, network: Optional[bool] = None,
+                 follow_signals: bool = False):
+        for key, value in graph_environment(domain, network).items():
+            os.environ[key] = value
+        from umis_msgs_py.liveness import use_liveness_profile
+        use_liveness_profile()
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        from umis_msgs_py import topics
+        self.topics = topics
+        text = os.environ.get('ROS_DOMAIN_ID', '').strip()
+        try:
+            self.domain = int(text) if text else 0
+        except ValueError:
+            raise ValueError(f'ROS_DOMAIN_ID={text!r}: not an integer') from None
+        self.discovery = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        os.environ.pop('ROS_LOCALHOST_ONLY', None)     # deprecated in Jazzy (a warning)
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, domain_id=self.domain)
+        self.node = rclpy.create_node(f'{CLIENT_PREFIX}{os.getpid()}', namespace='/umis',
+                                      context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.statuses = []               # (wall time, values) of every trajectory status entry
+        self.controller_status = {}
+        self.board_status = {}           # status name -> (level, message, values)
+        self.clock = []                  # (wall s, sim s), the last ones
+        self.signals = {}                # topic -> the last messages (newest last)
+        n = self.node
+        n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
+        n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
+        n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, topics.DIAGNOSTICS_QOS)
+        n.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
+        if follow_signals:
+            from geometry_msgs.msg import PoseStamped
+            from sensor_msgs.msg import JointState
+            for msg_type, topic in ((PoseStamped, topics.CONTROLLER_TOOL_POSE),
+                                    (PoseStamped, topics.REFERENCE_TOOL_POSE),
+                                    (JointState, topics.CONTROLLER_JOINT_STATES),
+                                    (JointState, topics.CONTROLLER_TRACKING_ERROR)):
+                n.create_subscription(msg_type, topic, lambda m, t=topic: self._on_signal(t, m),
+                                      topics.OBSERVED_QOS)
+        self._goal_pub = None
+
+    # --- the graph ---------------------------------------------------------------------
+    def describe(self) -> str:
+        return f'ROS domain {self.domain}, discovery {self.discovery}'
+
+    def node_names(self) -> set:
+        """The graph's nodes in /umis (this client and other clients left out)."""
+        return {name for name, ns in self.node.get_node_names_and_namespaces()
+                if ns == '/umis' and not name.startswith(CLIENT_PREFIX)}
+
+    def trajectory_listens(self) -> bool:
+        return self.node.count_subscribers(self.topics.GOAL_REQUEST) > 0
+
+    def spin(self, seconds: float):
+        end = time.monotonic() + seconds
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            self.executor.spin_once(timeout_sec=min(0.05, left))
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: Optional[float]) -> bool:
+        end = None if timeout is None else time.monotonic() + timeout
+        while not predicate():
+            if end is not None and time.monotonic() >= end:
+                return predicate()
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def wait_for_trajectory(self, timeout: float) -> bool:
+        """The trajectory node is on the graph and subscribes to the goal requests."""
+        return self.spin_until(self.trajectory_listens, timeout)
+
+    # --- goals -------------------------------------------------------------------------
+    def send(self, request: dict):
+        """Publish one request (reliable, transient local: delivered even to a trajectory node
+        that matches later, as long as this client is up)."""
+        from std_msgs.msg import String
+        if self._goal_pub is None:
+            self._goal_pub = self.node.create_publisher(String, self.topics.GOAL_REQUEST,
+                                                        self.topics.GOAL_QOS)
+        self._goal_pub.publish(String(data=json.dumps(request)))
+
+    def goal_statuses(self, goal_id: str) -> list:
+        return [v for _, v in self.statuses if v.get('goal_id') == goal_id]
+
+    def goal_state(self, goal_id: str, states) -> Optional[dict]:
+        """The goal's first status entry in ``states``, or None."""
+        for v in self.goal_statuses(goal_id):
+            if v.get('state') in states:
+                return v
+        return None
+
+    def status_times(self, goal_id: str, state: str) -> Optional[float]:
+        """Wall time (monotonic) at which the goal's ``state`` entry arrived."""
+        for t, v in self.statuses:
+            if v.get('goal_id') == goal_id and v.get('state') == state:
+                return t
+        return None
+
+    # --- services ----------------------------------------------------------------------
+    def trigger(self, service: str, timeout: float) -> tuple:
+        """(success, message) of a std_srvs/Trigger call; None if no such service in ``timeout``."""
+        from std_srvs.srv import Trigger
+        client = self.node.create_client(Trigger, service, qos_profile=self.topics.SERVICE_QOS)
+        try:
+            if not self.spin_until(client.service_is_ready, timeout):
+                return None
+            future = client.call_async(Trigger.Request())
+            if not self.spin_until(future.done, timeout):
+                return None
+            response = future.result()
+            return bool(response.success), response.message
+        finally:
+            self.node.destroy_client(client)
+
+    # --- subscriptions -----------------------------------------------------------------
+    @staticmethod
+    def _values(st) -> dict:
+        return {kv.key: kv.value for kv in st.values}
+
+    def _on_status(self, msg):
+        for st in msg.status:
+            self.statuses.append((time.monotonic(), self._values(st)))
+
+    def _on_controller(self, msg):
+        for st in msg.status:
+            self.controller_status = dict(self._values(st), message=st.message)
+
+    def _on_diagnostics(self, msg):
+        for st in msg.status:
+            if st.name.startswith('umis/'):
+                self.board_status[st.name] = (self.topics.level_of(st), st.message, self._values(st))
+
+    def _on_signal(self, topic: str, msg):
+        import collections
+        self.signals.setdefault(topic, collections.deque(maxlen=50)).append(msg)
+
+    def _on_clock(self, msg):
+        self.clock.append((time.monotonic(), self.topics.stamp_to_ns(msg.clock) * 1e-9))
+        if len(self.clock) > 4000:
+            del self.clock[:2000]
+
+    def close(self):
+        import rclpy
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
