@@ -10,7 +10,8 @@ CORES = ['umis_control.model', 'umis_control.model.payload', 'umis_control.traje
          'umis_sim.recorder', 'umis_sim.recording_session', 'umis_sim.replay', 'umis_msgs_py.names',
          'umis_msgs_py.isolation', 'umis_msgs_py.liveness', 'umis_msgs_py.bag', 'umis_msgs_py.bag.reader',
          'umis_msgs_py.bag.writer', 'umis_msgs_py.bag.recover', 'umis_msgs_py.message_types',
-         'umis_control.trajectory.stream', 'umis_sim.plant_loop', 'umis_sim.board_bus',
+         'umis_control.trajectory.stream', 'umis_control.trajectory.goal_request',
+         'umis_sim.plant_loop', 'umis_sim.board_bus',
          'umis_control.control.controller_setup', 'umis_msgs_py.parameters']
 ROS = ['rclpy', 'sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'geometry_msgs', 'trajectory_msgs',
        'rosgraph_msgs', 'builtin_interfaces', 'std_srvs', 'rcl_interfaces']

@@ -90,7 +90,7 @@ def test_the_table_acts_on_an_id_once():
 def _stream(model, **parameters):
     s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate(parameters))
     s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps(list(JOINTS_3_91))})
-    s.take_clock(0)
+    _ticks(s, 0, 8)                     # requests are acted on a few clocks after the first status
     return s
 
 
@@ -112,7 +112,7 @@ def _small_joints(**kw):
 def test_every_status_of_a_request_carries_the_client_id(model):
     s = _stream(model)
     out = s.take_request(_small_joints())
-    out += _ticks(s, 1, 60)
+    out += _ticks(s, 9, 60)
     assert [(r.state, r.values['goal_id']) for r in _statuses(out)] == [
         (GoalState.ACCEPTED, 'j1'), (GoalState.EXECUTING, 'j1')]
     samples = [r for r in out if isinstance(r, Sample)]
@@ -161,7 +161,7 @@ def test_a_pose_request_reaches_the_pose_in_the_seeds_euler_angles(model):
     start = pose_to_xyz_euler(tool_pose(model, JOINTS_3_91))
     target = [start.x - 0.02, start.y, start.z, start.phi, start.theta, start.psi]
     out = s.take_request(_req(goal_id='p1', pose=target, duration=0.5))
-    out += _ticks(s, 1, 250)
+    out += _ticks(s, 9, 250)
     samples = [r for r in out if isinstance(r, Sample)]
     end = pose_to_xyz_euler(samples[-1].trajectory.tool_poses[-1])
     assert np.allclose(list(end), target, atol=1e-9)
@@ -173,7 +173,7 @@ def test_a_via_request_passes_its_points(model):
     mid = list(JOINTS_3_91 + [0, 0, 0, 0.02, 0, 0])
     out = s.take_request(_req(goal_id='v1', via=[{'joints': mid, 'time': 0.2},
                                                  {'joints': list(JOINTS_3_91), 'time': 0.4}]))
-    out += _ticks(s, 1, 200)
+    out += _ticks(s, 9, 200)
     traj = [r for r in out if isinstance(r, Sample)][-1].trajectory
     assert np.allclose(traj.positions[80], mid) and np.allclose(traj.positions[-1], JOINTS_3_91)
 
@@ -181,13 +181,13 @@ def test_a_via_request_passes_its_points(model):
 def test_a_stop_ends_the_stream_at_the_next_uncovered_instant(model):
     s = _stream(model)
     s.take_request(_small_joints())
-    out = _ticks(s, 1, 12)
+    out = _ticks(s, 9, 20)
     covered = s.covered_ns
     out = s.take_request(_req(goal_id='s1', stop=True))
     st = _statuses(out)[0]
     assert (st.state, st.values['goal_id'], st.values['stopped_goal']) == (GoalState.SUCCEEDED, 's1', 'j1')
     assert st.values['stop_time'] == f'{(covered + P) * 1e-9:.4f}'
-    out = _ticks(s, 13, 20)
+    out = _ticks(s, 21, 28)
     assert all(isinstance(r, Idle) for r in out if isinstance(r, (Idle, Sample)))   # no more samples
     assert [r.t_ns for r in out if isinstance(r, Idle)][0] == covered + P
     move_id = str(s.move.start_ns)
@@ -206,7 +206,7 @@ def test_a_stop_before_the_first_sample_ends_the_goal_at_once(model):
     out = s.take_request(_req(goal_id='s1', stop=True))            # not scheduled yet
     assert [(r.state, r.values['goal_id']) for r in _statuses(out)] == [
         (GoalState.STOPPED, 'j1'), (GoalState.SUCCEEDED, 's1')]
-    out = _ticks(s, 1, 20)
+    out = _ticks(s, 9, 28)
     assert not any(isinstance(r, Sample) for r in out)
 
 
@@ -261,3 +261,35 @@ def test_no_move_after_the_end_of_a_move_is_not_a_stop(core):
         core.take_reference(k * P, ref)
         kinds += [o.result.event_kind for o in core.take_reports(k * P, _reports(Q)) if o.result.event]
     assert kinds == ['started', 'finished']
+
+
+def test_a_request_before_the_graph_runs_waits_for_it(model):
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    out = s.take_request(_small_joints())                      # the node has just come up
+    assert _statuses(out) == [] and 'acted on once it does' in out[0].text
+    assert _statuses(s.take_clock(0)) == []                    # a clock, no controller state yet
+    # the latched history, newest last; then an older one (out of order): the newest counts
+    out = s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps([0.0] * 6)}, 0)
+    out += s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps(list(JOINTS_3_91))}, P)
+    out += s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps([0.0] * 6)}, 0)
+    assert _statuses(out + _ticks(s, 1, 7)) == []              # not yet: the burst may go on
+    out = _ticks(s, 8, 12)
+    assert [(r.state, r.values['goal_id']) for r in _statuses(out)] == [
+        (GoalState.ACCEPTED, 'j1'), (GoalState.EXECUTING, 'j1')]
+    samples = [r for r in out + _ticks(s, 13, 60) if isinstance(r, Sample)]
+    assert np.allclose(samples[0].trajectory.positions[0], JOINTS_3_91)     # from the newest hold
+
+
+def test_a_move_whose_first_sample_is_refused_is_aborted_before_it_starts(core):
+    Q = JOINTS_3_91
+    core.take_reference(0, None)
+    core.take_reports(0, _reports(Q))
+    far = Q + [0, 0, 0, 0.02, 0, 0]          # planned from a stale hold: a jump from the real one
+    events = []
+    for k in range(1, 6):
+        core.take_reference(k * P, ReferenceSample(k * P * 1e-9, far, np.zeros(6), np.zeros(6),
+                                                   50 * P * 1e-9, str(P)))
+        events += [o.result for o in core.take_reports(k * P, _reports(Q)) if o.result.event]
+    assert [(e.event_kind, e.move_id, e.mode) for e in events] == [('aborted', str(P), 'holding')]
+    assert 'reference refused' in events[0].event_reason and 'jumps' in events[0].event_reason
+    assert np.allclose(core.supervisor.hold_position, Q)

@@ -246,6 +246,8 @@ def send_and_follow(client, request: dict, timeout: float, no_wait: bool) -> dic
         return False
     client.spin_until(answered, timeout)
     first = client.goal_state(goal_id, ('accepted', 'rejected'))
+    if first is not None:
+        client.release(goal_id)          # answered: a trajectory node started later must not get it
     result = None
     if first is None:
         result = _goal_result(client, goal_id, request)
@@ -307,17 +309,24 @@ def cmd_stop(args) -> int:
                                  is not None, args.timeout):
             raise _error(f'no answer to the stop request {stop_id} within {args.timeout:g} s', EXIT_GRAPH)
         answer = client.goal_state(stop_id, ('succeeded', 'rejected'))
+        client.release(stop_id)
         stopped = answer.get('stopped_goal', '')
         result = {'goal_id': stop_id, 'state': answer.get('state'), 'reason': answer.get('reason', ''),
-                  'stopped_goal': stopped, 'ros_domain': client.domain}
+                  'stopped_goal': stopped, 'ros_domain': client.domain,
+                  'stop_time': float(answer['stop_time']) if answer.get('stop_time') else None}
         if stopped:
             ends = ('succeeded', 'aborted', 'stopped')
             client.spin_until(lambda: client.goal_state(stopped, ends) is not None, args.timeout)
             end = client.goal_state(stopped, ends)
             result['stopped_goal_state'] = end.get('state') if end else 'unknown'
             result['stopped_goal_reason'] = end.get('reason', '') if end else ''
-        client.spin_until(lambda: 'hold_position' in client.controller_status, 3.0)
-        result['hold_position'] = _floats(client.controller_status.get('hold_position', ''))
+
+        def halted():                    # the controller's own report of the halt: where it holds
+            return next((e for e in reversed(client.controller_events) if stopped
+                         and e.get('goal_id') == stopped and e.get('event_kind') == 'halted'), None)
+        client.spin_until(lambda: halted() is not None if stopped else bool(client.controller_status), 3.0)
+        hold = halted() or client.controller_status
+        result['hold_position'] = _floats(hold.get('hold_position', ''))
     finally:
         client.close()
     text = f"stop {stop_id}: {result['reason']}"

@@ -70,6 +70,7 @@ class OperatorClient:
         self.executor.add_node(self.node)
         self.statuses = []               # (wall time, values) of every trajectory status entry
         self.controller_status = {}
+        self.controller_events = []      # the controller's statuses that carry an event (last 100)
         self.board_status = {}           # status name -> (level, message, values)
         self.clock = []                  # (wall s, sim s), the last ones
         self.signals = {}                # topic -> the last messages (newest last)
@@ -87,7 +88,7 @@ class OperatorClient:
                                     (JointState, topics.CONTROLLER_TRACKING_ERROR)):
                 n.create_subscription(msg_type, topic, lambda m, t=topic: self._on_signal(t, m),
                                       topics.OBSERVED_QOS)
-        self._goal_pub = None
+        self._publishers = {}            # goal id -> the publisher of its request
 
     # --- the graph ---------------------------------------------------------------------
     def describe(self) -> str:
@@ -123,13 +124,20 @@ class OperatorClient:
 
     # --- goals -------------------------------------------------------------------------
     def send(self, request: dict):
-        """Publish one request (reliable, transient local: delivered even to a trajectory node
-        that matches later, as long as this client is up)."""
+        """Publish one request from a publisher of its own (reliable, transient local: a
+        trajectory node that comes up or matches later still gets it while this publisher
+        lives). :meth:`release` it once the goal is answered: a trajectory node started later
+        must not get an answered request again (it would act on it: its table is new)."""
         from std_msgs.msg import String
-        if self._goal_pub is None:
-            self._goal_pub = self.node.create_publisher(String, self.topics.GOAL_REQUEST,
-                                                        self.topics.GOAL_QOS)
-        self._goal_pub.publish(String(data=json.dumps(request)))
+        publisher = self.node.create_publisher(String, self.topics.GOAL_REQUEST, self.topics.GOAL_QOS)
+        self._publishers[request['goal_id']] = publisher
+        publisher.publish(String(data=json.dumps(request)))
+
+    def release(self, goal_id: str):
+        """The goal is answered (accepted or rejected): its request leaves the graph."""
+        publisher = self._publishers.pop(goal_id, None)
+        if publisher is not None:
+            self.node.destroy_publisher(publisher)
 
     def goal_statuses(self, goal_id: str) -> list:
         return [v for _, v in self.statuses if v.get('goal_id') == goal_id]
@@ -176,6 +184,9 @@ class OperatorClient:
     def _on_controller(self, msg):
         for st in msg.status:
             self.controller_status = dict(self._values(st), message=st.message)
+            if self.controller_status.get('event_kind'):
+                self.controller_events.append(self.controller_status)
+                del self.controller_events[:-100]
 
     def _on_diagnostics(self, msg):
         for st in msg.status:

@@ -72,7 +72,8 @@ class TrajectoryNode(Node):
 
     def on_controller_status(self, msg: DiagnosticArray):
         for st in msg.status:
-            self.publish(self.core.take_controller_status({kv.key: kv.value for kv in st.values}))
+            self.publish(self.core.take_controller_status({kv.key: kv.value for kv in st.values},
+                                                          topics.stamp_to_ns(msg.header.stamp)))
 
     def check_peers(self):
         """Which peers are on the graph (the middleware's answer, a wall-clock check)."""

@@ -89,12 +89,14 @@ def status_report(cycle: ControllerCycle, result, law: str, gains: str):
     kind = result.event_kind
     level = ('error' if result.mode is Mode.STOPPED else
              'warn' if kind in (Event.ABORTED, Event.DRIFTING) else 'ok')
+    goal = cycle.goal_ids.get(result.move_id, '')
+    which = f'move {result.move_id}' + (f', goal {goal}' if goal else '')
     if kind is Event.STOPPED:
         log = ('error', f'move stopped, holding: {result.event_reason}')
     elif kind in (Event.ABORTED, Event.DRIFTING):
-        log = ('warn', f'{result.event} (move {result.move_id})')
+        log = ('warn', f'{result.event} ({which})')
     elif kind is not None:
-        log = ('info', f'{result.event} (move {result.move_id})')
+        log = ('info', f'{result.event} ({which})')
     else:
         log = None
     sup = cycle.supervisor
@@ -104,7 +106,7 @@ def status_report(cycle: ControllerCycle, result, law: str, gains: str):
               ('law', law), ('gains', gains), ('reason', sup.stop_reason),
               ('implausible_samples', json.dumps(cycle.encoder_check.rejected.tolist())),
               ('hold_position', json.dumps([float(x) for x in sup.hold_position])),
-              ('goal_id', cycle.goal_ids.get(result.move_id, ''))]
+              ('goal_id', goal)]
     if kind in MOVE_ENDS and result.move_id and sup.move_max_error is not None:
         values += [('move_max_joint_error', json.dumps([float(x) for x in sup.move_max_error])),
                    ('move_max_tool_deviation', repr(float(sup.move_max_tool)))]

@@ -87,6 +87,7 @@ class ControllerCycle:
         self.last_reference: Optional[ReferenceSample] = None
         self.refused_references = {}            # stamp ns -> why its sample was refused
         self.idle_instants = set()              # stamps the stream covered with "no move"
+        self.refused_moves = {}                 # stamp ns -> the move id of a refused sample
         self.goal_ids = {}                      # move id (its start, ns) -> the client's goal id
 
     # --- inputs ------------------------------------------------------------------------
@@ -167,7 +168,7 @@ class ControllerCycle:
                 return []
             problem = self.reference_problem(sample)
             if problem:
-                return self.refuse_reference(t, problem)
+                return self.refuse_reference(t, problem, sample.move_id)
             self.references[t] = sample
             self.last_reference = sample
         elif t > self.last_cycle_ns:
@@ -181,13 +182,16 @@ class ControllerCycle:
         if len(self.goal_ids) > 100:
             del self.goal_ids[next(iter(self.goal_ids))]
 
-    def refuse_reference(self, t: int, problem: str) -> List[CycleOutput]:
+    def refuse_reference(self, t: int, problem: str, move_id: str = '') -> List[CycleOutput]:
         """The stream's message for instant ``t`` cannot be followed (``problem`` says why):
-        the instant is covered without a sample; a move in progress is aborted there."""
+        the instant is covered without a sample; a move in progress is aborted there, and a
+        move (``move_id``) whose first sample is refused is aborted before it starts."""
         if t <= self.last_cycle_ns:
             return []
         self.rejected_references += 1
         self.refused_references[t] = problem
+        if move_id:
+            self.refused_moves[t] = move_id
         self.notes.append(('error', f'refused: {problem}'))
         return self._covered(t)
 
@@ -344,13 +348,16 @@ class ControllerCycle:
         refused = self.refused_references.pop(t, '')
         for old in [k for k in self.refused_references if k < t]:
             del self.refused_references[old]
+        refused_move = self.refused_moves.pop(t, '')
+        if self.refused_moves:
+            self.refused_moves = {k: v for k, v in self.refused_moves.items() if k > t}
         halted = (reference is None and t in self.idle_instants and self.reference_due(t)
                   and self.tracking)
         if self.idle_instants:
             self.idle_instants = {k for k in self.idle_instants if k > t}
         started = time.perf_counter()
         result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems), refused,
-                                       halted)
+                                       halted, refused_move)
         self.compute_times.append(time.perf_counter() - started)
         if len(self.compute_times) > 100000:
             del self.compute_times[:50000]

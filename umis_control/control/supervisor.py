@@ -177,17 +177,25 @@ class Supervisor:
         return _event(Event.ABORTED, reason)
 
     def cycle(self, t: float, q, qd, reference: Optional[ReferenceSample] = None,
-              problem: str = '', refused: str = '', halted: bool = False) -> CycleResult:
+              problem: str = '', refused: str = '', halted: bool = False,
+              refused_move: str = '') -> CycleResult:
         """One cycle. ``problem``: a fault (the move stops, STOPPED until it clears);
         ``refused``: the instant's reference sample was refused (the move in progress is
         aborted with that reason; the arm holds where measured); ``halted``: the stream said
         "no move" at an instant of the move being tracked (a stop request): the move ends
-        here, the arm holds where measured (event ``halted``)."""
+        here, the arm holds where measured (event ``halted``); ``refused_move``: the move
+        whose sample was refused: one that has not started is aborted (reported once) and the
+        arm goes on holding."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         event = ('', None, '')
         if refused and not problem and self.mode in (Mode.TRACKING, Mode.SETTLING):
             event = self._abort(q, f'reference refused: {refused}')
             reference = None
+        elif (refused and not problem and refused_move and self.mode is Mode.HOLDING
+              and refused_move not in (self.move_id, self.aborted_move)):
+            self.move_id, self.aborted_move = refused_move, refused_move   # never started
+            self.move_max_error = None
+            event = _event(Event.ABORTED, f'reference refused: {refused}')
         elif halted and not problem and reference is None and self.mode is Mode.TRACKING:
             self.hold_position = q.copy()
             self.mode, self.aborted_move = Mode.HOLDING, self.move_id

@@ -18,7 +18,8 @@ Inputs:
   :mod:`umis_control.trajectory.goal_request`): a goal with the client's ``goal_id``, acted on
   once per id, or a stop: the active move's stream ends at the next instant it has not
   covered, the controller halts it there (the arm holds where measured) and the goal ends
-  ``stopped``.
+  ``stopped``. A request that comes before the graph runs (no clock or no controller state
+  yet: the node has just come up) waits, and is acted on once it does.
 * :meth:`ReferenceStream.take_controller_status`: one controller status (its key/values):
   its mode and hold position (where a new move starts), its events about our move.
 * :meth:`ReferenceStream.check_peers`: which peers are on the graph; a peer seen once that
@@ -77,6 +78,9 @@ TRAJECTORY_PARAMETERS = ParameterSchema(
     Parameter('max_goal_duration', 120.0, 's: a longer goal is rejected before it is planned '
               '(planning costs time and memory in proportion)', check=_positive),
     Parameter('max_goal_points', 100, 'points (via poses or joint targets) a goal may have', low=1))
+
+MAX_DEFERRED = 100     # requests kept while the graph does not run yet (the topic's depth)
+DEFERRED_SETTLE_CLOCKS = 8   # clocks after the last controller status before deferred requests run
 
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
@@ -175,6 +179,10 @@ class ReferenceStream:
         self.gate_announced = False
         self.peers_seen = set()                 # names of PEER_CONSEQUENCES seen on the graph
         self.goals = GoalTable()                # the requests' goal ids, each acted on once
+        self.deferred = []                      # requests that came before the graph ran
+        self.status_ns = None                   # stamp of the newest controller status taken
+        self.clocks_since_status = 0
+        self.ready = False                      # requests are acted on (see _graph_ready)
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -184,17 +192,26 @@ class ReferenceStream:
 
     def take_clock(self, t_ns: int) -> list:
         self.now_ns = t_ns
+        self.clocks_since_status += 1
         self._stream()
         self._mark_idle()
+        self._run_deferred()
         return self._flush()
 
-    def take_controller_status(self, values: Mapping[str, str]) -> list:
+    def take_controller_status(self, values: Mapping[str, str], t_ns: Optional[int] = None) -> list:
+        """``t_ns``: the status's stamp. A status older than one taken already (the latched
+        history a node gets when it comes up) does not set the mode or the hold position."""
+        if t_ns is not None and self.status_ns is not None and t_ns < self.status_ns:
+            return self._flush()
+        if t_ns is not None:
+            self.status_ns = t_ns
         self.controller_mode = values.get('mode', self.controller_mode)
         if 'hold_position' in values:           # the setpoint a new move starts from
             try:
                 self.setpoint = np.array(json.loads(values['hold_position']), dtype=float)
             except ValueError:
                 pass
+        self.clocks_since_status = 0
         kind, reason = values.get('event_kind', ''), values.get('event_reason', '')
         move = self.move
         if move is None or move.start_ns is None:
@@ -272,6 +289,14 @@ class ReferenceStream:
         Each goal id is acted on once: the same request again is ignored (a transient-local
         re-delivery), the id with other content is rejected; a malformed request is rejected
         naming the key and value (``goal_id`` '' when none could be read)."""
+        if not self._graph_ready() or self.deferred:
+            # the node has just come up (a request published before it, delivered now): the
+            # request waits until the graph runs (a clock and the controller's hold position)
+            if len(self.deferred) < MAX_DEFERRED:
+                self.deferred.append(text)
+                self._log(Level.INFO, 'goal request received before the graph runs (no /clock or no '
+                                      'controller state yet): it is acted on once it does')
+                return self._flush()
         try:
             request = parse_request(text, self.model.dof)
         except RequestError as exc:
@@ -291,6 +316,23 @@ class ReferenceStream:
         if request.kind == 'stop':
             return self.stop(request.goal_id)
         return self.take_goal(request.kind, lambda q0: self.plan_request(q0, request), request.goal_id)
+
+    def _graph_ready(self) -> bool:
+        """Requests can be acted on: sim time runs and the controller's hold position is known.
+        A node that has just come up takes the controller's latched statuses in a burst, oldest
+        first: the first time, it waits a few clocks after a status (the burst's end: the newest)."""
+        if not self.ready:
+            self.ready = (self.now_ns is not None and self.setpoint is not None
+                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS)
+        return self.ready
+
+    def _run_deferred(self):
+        """The requests that came before the graph ran, in order, once it runs."""
+        if not self.deferred or not self._graph_ready():
+            return
+        waiting, self.deferred = self.deferred, []
+        for text in waiting:
+            self._out += self.take_request(text)
 
     def _conflict(self, goal_id: str) -> str:
         first = self.goals.first(goal_id)
