@@ -293,3 +293,13 @@ def test_a_move_whose_first_sample_is_refused_is_aborted_before_it_starts(core):
     assert [(e.event_kind, e.move_id, e.mode) for e in events] == [('aborted', str(P), 'holding')]
     assert 'reference refused' in events[0].event_reason and 'jumps' in events[0].event_reason
     assert np.allclose(core.supervisor.hold_position, Q)
+
+
+def test_a_goal_accepted_while_the_controller_stopped_is_aborted(model):
+    s = _stream(model)
+    s.take_request(_small_joints())                           # planned before the stop was heard
+    out = s.take_controller_status({'mode': 'stopped', 'reason': 'joint_board_1 in fault: watchdog',
+                                    'hold_position': json.dumps(list(JOINTS_3_91))})
+    st = _statuses(out)[0]
+    assert (st.state, st.values['goal_id']) == (GoalState.ABORTED, 'j1') and 'watchdog' in st.reason
+    assert s.move is None

@@ -220,6 +220,20 @@ def test_stop_holds_the_arm_where_measured(graph, client):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+def test_fault_and_reset_a_board(graph):
+    r = graph.umis('fault', '3', '--json')
+    assert r.returncode == 0 and _json(r)['results']['3']['success'], r.stdout + r.stderr
+    s = _json(graph.umis('status', '--json'))
+    assert s['boards']['joint_board_3']['level'] == 'error'
+    assert s['controller']['mode'] == 'stopped'
+    r = graph.umis('reset', '--json')                            # every board
+    out = _json(r)
+    assert r.returncode == 0 and sorted(out['results']) == [str(a) for a in range(1, 7)], r.stdout + r.stderr
+    assert all(v['success'] for v in out['results'].values())
+    s = _json(graph.umis('status', '--json'))
+    assert s['boards']['joint_board_3']['level'] == 'ok' and s['controller']['mode'] == 'holding', s
+
+
 @pytest.mark.parametrize('delays', [[0.0, 0.5, 2.0] * 6 + [0.0, 0.5]])     # 20 in all
 def test_goals_sent_soon_after_the_trajectory_node_starts_are_never_lost(graph, client, delays):
     targets = [NEAR, list(JOINTS_3_91)]
@@ -249,3 +263,35 @@ def test_no_graph_exits_4_naming_the_missing_trajectory_node(tmp_path):
     r = empty.umis('move', 'reference', '--wait', '2')
     assert r.returncode == 4, r.stdout + r.stderr
     assert 'no trajectory node (/umis/trajectory)' in r.stderr and '/umis/plant' in r.stderr
+
+
+def test_up_serve_holds_until_ctrl_c_and_the_commands_reach_it(tmp_path):
+    probe = HandStartedGraph(str(tmp_path))
+    domain = probe.env['ROS_DOMAIN_ID']
+    p = subprocess.Popen([os.path.join(BIN, 'umis'), 'up', '--serve', '--domain', domain, '--log-dir',
+                          str(tmp_path / 'logs')], env=probe.env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if 'Ctrl-C stops the graph' in line:
+                break
+        text = ''.join(lines)
+        assert 'Ctrl-C stops the graph' in text, text
+        assert f'export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST' in text
+        s = _json(probe.umis('status', '--json'))
+        assert s['missing'] == [] and s['controller']['mode'] == 'holding' and s['real_time_factor'] > 0
+        os.killpg(p.pid, signal.SIGINT)                          # Ctrl-C: the terminal's whole group
+        rest, _ = p.communicate(timeout=90)
+        assert p.returncode == 0 and 'every node stopped' in rest, text + rest
+        with pytest.raises(ProcessLookupError):
+            os.killpg(p.pid, 0)                                  # no process of the group is left
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)

@@ -214,6 +214,12 @@ class ReferenceStream:
         self.clocks_since_status = 0
         kind, reason = values.get('event_kind', ''), values.get('event_reason', '')
         move = self.move
+        if move is not None and self.controller_mode == Mode.STOPPED and kind != Event.STOPPED:
+            # the controller stopped (a fault) while this goal was planned: it cannot run
+            self.move = None
+            self._status(GoalState.ABORTED, Level.ERROR, 'the controller has stopped after a fault: '
+                         f'{values.get("reason", "")}', goal_id=move.goal_id)
+            return self._flush()
         if move is None or move.start_ns is None:
             return self._flush()
         ours = values.get('move_id') == str(move.start_ns)
