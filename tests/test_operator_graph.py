@@ -229,7 +229,8 @@ def test_fault_and_reset_a_board(graph):
     r = graph.umis('reset', '--json')                            # every board
     out = _json(r)
     assert r.returncode == 0 and sorted(out['results']) == [str(a) for a in range(1, 7)], r.stdout + r.stderr
-    assert all(v['success'] for v in out['results'].values())
+    assert out['results']['3']['success']                          # cleared; the others: not in fault
+    assert all(v['success'] or 'not in fault' in v['message'] for v in out['results'].values())
     s = _json(graph.umis('status', '--json'))
     assert s['boards']['joint_board_3']['level'] == 'ok' and s['controller']['mode'] == 'holding', s
 

@@ -23,6 +23,7 @@ EXIT_BAD_INPUT = 2
 EXIT_GRAPH = 4
 DEFAULT_WAIT = 10.0                  # s of wall time to find the graph's node
 DEFAULT_TIMEOUT = 60.0               # s of wall time for an answer (planning takes seconds)
+STATUS_DISCOVERY = 4.0               # s more for `umis status` to see every node (discovery)
 
 
 def _error(message: str, code: int):
@@ -473,6 +474,9 @@ def cmd_status(args) -> int:
     client = _client(args)
     try:
         client.spin(args.listen)
+        # a new participant learns of the others over a few announcements: a node not seen yet
+        # gets a few more seconds before it is called missing
+        client.spin_until(lambda: not _missing(client, args.config), STATUS_DISCOVERY)
         s = read_status(client, args.config)
     finally:
         client.close()
@@ -510,7 +514,9 @@ def _trigger(args, service_of, verb: str) -> int:
     _print(args, {'ros_domain': client.domain, 'results': results}, '\n'.join(lines))
     if not all(r['found'] for r in results.values()):
         return EXIT_GRAPH
-    return 0 if all(r['success'] for r in results.values()) else EXIT_FAILED
+    # a reset of a board that is not in fault changes nothing: not a failure
+    done = [r['success'] or (verb == 'reset' and 'not in fault' in r['message']) for r in results.values()]
+    return 0 if all(done) else EXIT_FAILED
 
 
 def cmd_reset(args) -> int:
