@@ -14,6 +14,12 @@ Inputs:
   methods plan the goals of the standard messages from arrays. A goal is planned and checked
   in full; a rejected one changes nothing. An accepted move starts on the first cycle the
   stream has not covered yet, at least ``lead_cycles + 1`` cycles after the clock.
+* :meth:`ReferenceStream.take_request`: a request of the goal-request protocol (JSON text,
+  :mod:`umis_control.trajectory.goal_request`): a goal with the client's ``goal_id``, acted on
+  once per id, or a stop: the active move's stream ends at the next instant it has not
+  covered, the controller halts it there (the arm holds where measured) and the goal ends
+  ``stopped``. A request that comes before the graph runs (no clock or no controller state
+  yet: the node has just come up) waits, and is acted on once it does.
 * :meth:`ReferenceStream.take_controller_status`: one controller status (its key/values):
   its mode and hold position (where a new move starts), its events about our move.
 * :meth:`ReferenceStream.check_peers`: which peers are on the graph; a peer seen once that
@@ -39,9 +45,11 @@ from typing import Callable, Dict, Mapping, Optional
 import numpy as np
 
 from umis_control.control.supervisor import Event, Mode
+from umis_control.model import pose_from_xyz_euler
 from umis_msgs_py.names import BASE_FRAME
 from umis_msgs_py.parameters import Parameter, ParameterSchema
 
+from .goal_request import GoalRequest, GoalTable, RequestError, parse_request, raw_canonical
 from .plan import (GoalRejected, Trajectory, check_trajectory, plan_cartesian_move,
                    plan_joint_move, plan_named_move)
 
@@ -71,6 +79,9 @@ TRAJECTORY_PARAMETERS = ParameterSchema(
               '(planning costs time and memory in proportion)', check=_positive),
     Parameter('max_goal_points', 100, 'points (via poses or joint targets) a goal may have', low=1))
 
+MAX_DEFERRED = 100     # requests kept while the graph does not run yet (the topic's depth)
+DEFERRED_SETTLE_CLOCKS = 8   # clocks after the last controller status before deferred requests run
+
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
                      'plant': 'sim time stopped'}
@@ -91,6 +102,7 @@ class GoalState(_Named):
     SUCCEEDED = 'succeeded'
     ABORTED = 'aborted'
     REJECTED = 'rejected'
+    STOPPED = 'stopped'          # ended by a stop request; the arm holds where measured
 
 
 class Level(_Named):
@@ -132,6 +144,7 @@ class _Move:
     peaks: dict
     info: dict                   # the trajectory's info without arrays (status, log)
     start_ns: Optional[int] = None     # None: to be scheduled at the next clock
+    stop_id: str = ''                  # a stop request's id: no more samples are streamed
 
 
 def check_frame(frame_id: str):
@@ -165,6 +178,11 @@ class ReferenceStream:
             if first_goal_at > 0 else None      # closed until the first goal comes
         self.gate_announced = False
         self.peers_seen = set()                 # names of PEER_CONSEQUENCES seen on the graph
+        self.goals = GoalTable()                # the requests' goal ids, each acted on once
+        self.deferred = []                      # requests that came before the graph ran
+        self.status_ns = None                   # stamp of the newest controller status taken
+        self.clocks_since_status = 0
+        self.ready = False                      # requests are acted on (see _graph_ready)
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -174,28 +192,50 @@ class ReferenceStream:
 
     def take_clock(self, t_ns: int) -> list:
         self.now_ns = t_ns
+        self.clocks_since_status += 1
         self._stream()
         self._mark_idle()
+        self._run_deferred()
         return self._flush()
 
-    def take_controller_status(self, values: Mapping[str, str]) -> list:
+    def take_controller_status(self, values: Mapping[str, str], t_ns: Optional[int] = None) -> list:
+        """``t_ns``: the status's stamp. A status older than one taken already (the latched
+        history a node gets when it comes up) does not set the mode or the hold position."""
+        if t_ns is not None and self.status_ns is not None and t_ns < self.status_ns:
+            return self._flush()
+        if t_ns is not None:
+            self.status_ns = t_ns
         self.controller_mode = values.get('mode', self.controller_mode)
         if 'hold_position' in values:           # the setpoint a new move starts from
             try:
                 self.setpoint = np.array(json.loads(values['hold_position']), dtype=float)
             except ValueError:
                 pass
+        self.clocks_since_status = 0
         kind, reason = values.get('event_kind', ''), values.get('event_reason', '')
         move = self.move
+        if move is not None and self.controller_mode == Mode.STOPPED and kind != Event.STOPPED:
+            # the controller stopped (a fault) while this goal was planned: it cannot run
+            self.move = None
+            self._status(GoalState.ABORTED, Level.ERROR, 'the controller has stopped after a fault: '
+                         f'{values.get("reason", "")}', goal_id=move.goal_id)
+            return self._flush()
         if move is None or move.start_ns is None:
             return self._flush()
         ours = values.get('move_id') == str(move.start_ns)
+        errors = {k[len('move_'):]: values[k] for k in ('move_max_joint_error', 'move_max_tool_deviation')
+                  if ours and values.get(k)}
         if kind == Event.FINISHED and ours:
             self.move = None
-            self._status(GoalState.SUCCEEDED, Level.INFO, '', goal_id=move.goal_id)
+            self._status(GoalState.SUCCEEDED, Level.INFO, '', goal_id=move.goal_id, **errors)
+        elif kind == Event.HALTED and ours:
+            self.move = None
+            self._log(Level.INFO, f'goal {move.goal_id} stopped (request {move.stop_id}): {reason}')
+            self._status(GoalState.STOPPED, Level.INFO, f'stopped by request {move.stop_id}: {reason}',
+                         goal_id=move.goal_id, stop_id=move.stop_id, **errors)
         elif kind == Event.STOPPED or (kind == Event.ABORTED and ours):
             self.move = None                    # aborted: outside its tolerances, the controller holds
-            self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id)
+            self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id, **errors)
         return self._flush()
 
     def check_peers(self, present: Mapping[str, bool]) -> list:
@@ -218,21 +258,19 @@ class ReferenceStream:
                 self._status(GoalState.IDLE, Level.ERROR, reason)
         return self._flush()
 
-    def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory]) -> list:
+    def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory],
+                  goal_id: Optional[str] = None) -> list:
+        """A goal; ``goal_id`` None: the node makes one (``KIND-N``, the typed goal topics)."""
         self.goal_count += 1
-        goal_id = f'{kind}-{self.goal_count}'
-        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
+        if goal_id is None:
+            goal_id = f'{kind}-{self.goal_count}'
         try:
             q0 = self._start_state()
             trajectory = plan(q0)
             peaks = check_trajectory(self.model, trajectory, self.check_singularities)
         except (GoalRejected, ValueError, KeyError) as exc:
-            reason = str(exc).strip('"\'')
-            self._log(Level.ERROR, f'goal {goal_id} rejected: {reason}')
-            self._status(GoalState.REJECTED, Level.ERROR, reason, goal_id=goal_id)
-            if gate is not None and self.now_ns is not None:
-                self._mark_idle()
-            return self._flush()
+            return self._reject(goal_id, str(exc).strip('"\''))
+        gate, self.gate_ns = self.gate_ns, None   # the first goal, accepted or not, opens the gate
         # planning took wall time while sim time ran on: the start is set at the next clock,
         # or, the first goal behind a closed gate, on the cycle after the gate
         self.move = _Move(trajectory, goal_id, peaks,
@@ -241,6 +279,115 @@ class ReferenceStream:
         if gate is not None:
             self._schedule(gate + self.period_ns)
             self._stream()
+        return self._flush()
+
+    def _reject(self, goal_id: str, reason: str) -> list:
+        """A goal rejected: nothing changes but the gate (the first goal opens it)."""
+        gate, self.gate_ns = self.gate_ns, None
+        self._log(Level.ERROR, f'goal {goal_id or "(no goal_id)"} rejected: {reason}')
+        self._status(GoalState.REJECTED, Level.ERROR, reason, goal_id=goal_id)
+        if gate is not None and self.now_ns is not None:
+            self._mark_idle()
+        return self._flush()
+
+    def take_request(self, text: str) -> list:
+        """A request of the goal-request protocol (the JSON text of ``/umis/trajectory/goal``).
+        Each goal id is acted on once: the same request again is ignored (a transient-local
+        re-delivery), the id with other content is rejected; a malformed request is rejected
+        naming the key and value (``goal_id`` '' when none could be read)."""
+        if not self._graph_ready() or self.deferred:
+            # the node has just come up (a request published before it, delivered now): the
+            # request waits until the graph runs (a clock and the controller's hold position)
+            if len(self.deferred) < MAX_DEFERRED:
+                self.deferred.append(text)
+                self._log(Level.INFO, 'goal request received before the graph runs (no /clock or no '
+                                      'controller state yet): it is acted on once it does')
+                return self._flush()
+        try:
+            request = parse_request(text, self.model.dof)
+        except RequestError as exc:
+            if exc.goal_id:
+                verdict = self.goals.admit(exc.goal_id, raw_canonical(text))
+                if verdict == GoalTable.REPEAT:
+                    return self._flush()
+                if verdict == GoalTable.CONFLICT:
+                    return self._reject(exc.goal_id, self._conflict(exc.goal_id))
+            return self._reject(exc.goal_id, str(exc))
+        verdict = self.goals.admit(request.goal_id, request.canonical)
+        if verdict == GoalTable.REPEAT:
+            self._log(Level.INFO, f'goal {request.goal_id}: delivered again; acted on already, ignored')
+            return self._flush()
+        if verdict == GoalTable.CONFLICT:
+            return self._reject(request.goal_id, self._conflict(request.goal_id))
+        if request.kind == 'stop':
+            return self.stop(request.goal_id)
+        return self.take_goal(request.kind, lambda q0: self.plan_request(q0, request), request.goal_id)
+
+    def _graph_ready(self) -> bool:
+        """Requests can be acted on: sim time runs and the controller's hold position is known.
+        A node that has just come up takes the controller's latched statuses in a burst, oldest
+        first: the first time, it waits a few clocks after a status (the burst's end: the newest)."""
+        if not self.ready:
+            self.ready = (self.now_ns is not None and self.setpoint is not None
+                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS)
+        return self.ready
+
+    def _run_deferred(self):
+        """The requests that came before the graph ran, in order, once it runs."""
+        if not self.deferred or not self._graph_ready():
+            return
+        waiting, self.deferred = self.deferred, []
+        for text in waiting:
+            self._out += self.take_request(text)
+
+    def _conflict(self, goal_id: str) -> str:
+        first = self.goals.first(goal_id)
+        return (f'goal_id {goal_id}: used already for another request ({first[:160]}); '
+                'a goal id names one request: choose a new one')
+
+    def plan_request(self, q0, request: GoalRequest) -> Trajectory:
+        duration = request.duration if request.duration is not None else self.pose_duration
+        if request.kind == 'move':
+            return self.plan_named(q0, request.move)
+        if request.kind == 'joints':
+            return self.plan_joint(q0, self.joint_names, [list(request.positions)], [duration])
+        if request.kind == 'pose':
+            return self.plan_cartesian(q0, [pose_from_xyz_euler(*request.positions)], [duration])
+        if request.via_kind == 'joints':
+            return self.plan_joint(q0, self.joint_names, [list(p) for p in request.via_points],
+                                   request.via_times)
+        return self.plan_cartesian(q0, [pose_from_xyz_euler(*p) for p in request.via_points],
+                                   request.via_times)
+
+    def stop(self, stop_id: str) -> list:
+        """A stop request: the active move's stream ends at the next instant not covered yet;
+        the controller halts the move there (it holds where measured) and the goal ends
+        ``stopped``. The request itself succeeds at once, naming the goal it stops."""
+        move = self.move
+        if move is None:
+            self._status(GoalState.SUCCEEDED, Level.INFO, 'no active move: nothing to stop',
+                         goal_id=stop_id, stopped_goal='')
+        elif move.stop_id:
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} is stopping already '
+                         f'(request {move.stop_id})', goal_id=stop_id, stopped_goal=move.goal_id)
+        elif move.start_ns is None or self.next_index == 0:       # nothing streamed: it ends here
+            self.move = None
+            self._log(Level.INFO, f'goal {move.goal_id} stopped (request {stop_id}) before its first sample')
+            self._status(GoalState.STOPPED, Level.INFO, f'stopped by request {stop_id} before its '
+                         'first sample', goal_id=move.goal_id, stop_id=stop_id)
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'stopped goal {move.goal_id}',
+                         goal_id=stop_id, stopped_goal=move.goal_id)
+        elif self.next_index >= len(move.trajectory):
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} has streamed every '
+                         'sample: it ends on its own', goal_id=stop_id, stopped_goal='')
+        else:
+            move.stop_id = stop_id
+            at = self.covered_ns + self.period_ns
+            self._log(Level.INFO, f'goal {move.goal_id}: stop request {stop_id}: its stream ends at '
+                                  f't = {at * 1e-9:.4f} s')
+            self._status(GoalState.SUCCEEDED, Level.INFO, f'goal {move.goal_id} stops at '
+                         f't = {at * 1e-9:.4f} s', goal_id=stop_id, stopped_goal=move.goal_id,
+                         stop_time=f'{at * 1e-9:.4f}')
         return self._flush()
 
     # --- goals from arrays (the node parses the messages) ----------------------------------
@@ -317,7 +464,7 @@ class ReferenceStream:
         self._log(Level.INFO, f'goal {move.goal_id} accepted: {trajectory.kind} move of '
                               f'{trajectory.duration:g} s from t = {start_ns * 1e-9:.4f} s {move.info}')
         self._status(GoalState.ACCEPTED, Level.INFO, '', goal_id=move.goal_id,
-                     start_time=f'{start_ns * 1e-9:.4f}', duration=f'{trajectory.duration:g}',
+                     start_time=f'{start_ns * 1e-9:.4f}', start_ns=start_ns, duration=f'{trajectory.duration:g}',
                      kind=trajectory.kind, peak_torque=np.round(move.peaks['peak_torque'], 1).tolist(),
                      **move.info)
 
@@ -344,6 +491,8 @@ class ReferenceStream:
         if self.move.start_ns is None:
             self._schedule()
         move = self.move
+        if move.stop_id:                          # stopped: the instants ahead are "no move"
+            return
         horizon = self.now_ns + self.lead_cycles * self.period_ns
         while self.next_index < len(move.trajectory):
             k = self.next_index
