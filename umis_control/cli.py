@@ -86,8 +86,9 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
             value = ' '.join(map(str, value))
         if ((action.option_strings or action.nargs in ('?', '*'))
                 and not isinstance(action, _FLAGS) and not action.required
-                and 'default' not in text and value not in (None, '', argparse.SUPPRESS)):
-            text += f' (default: {value})'.replace('%', '%%')
+                and 'default' not in text and value is not argparse.SUPPRESS):
+            shown = 'none' if value in (None, '') else value
+            text += f' (default: {shown})'.replace('%', '%%')
         return text
 
 

@@ -58,7 +58,7 @@ def _add_graph(p, wait=True):
 
 def add_parsers(sub, finite_float):
     p = sub.add_parser('move', help='send a goal to the running graph, wait for its end')
-    p.add_argument('name', nargs='?', default=None, metavar='NAME', help='a named move of the config')
+    p.add_argument('name', nargs='?', default=None, metavar='NAME', help='a named move of the config (default: none; give NAME or --joints, --pose, --via)')
     p.add_argument('--joints', nargs='+', type=finite_float, metavar='Q',
                    help='joint goal, DH angles (rad), one per joint')
     p.add_argument('--pose', nargs=6, type=finite_float, metavar=('X', 'Y', 'Z', 'PHI', 'THETA', 'PSI'),

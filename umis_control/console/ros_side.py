@@ -17,14 +17,17 @@ from typing import Optional
 import numpy as np
 
 from umis_control.model.kinematics import euler_xyz_from_rotation
+from umis_msgs_py.names import GOAL_REQUEST
 
 from .core import CycleAssembler, GoalError, GoalTracker, ScopeBuffer, StatusBoard
 
 __all__ = ['ConsoleRos', 'GOAL_TOPIC']
 
-# the goal protocol (issue 13): std_msgs/String of a JSON object, reliable, transient local,
-# keep-last 100. Its name moves to umis_msgs_py/names.py with the protocol.
-GOAL_TOPIC = '/umis/trajectory/goal'
+# the goal protocol (README, "The goal protocol"): std_msgs/String of a JSON object,
+# reliable, transient local, keep-last 100 (umis_msgs_py.topics.GOAL_QOS)
+GOAL_TOPIC = GOAL_REQUEST                # the goal protocol's request topic
+# a request's trajectory status states that answer it (its publisher can go)
+ANSWERED = ('accepted', 'rejected', 'executing', 'succeeded', 'aborted', 'stopped')
 LEGACY_JOINT_DURATION = 4.0    # s: a joint goal without a duration on the older topic
 SCOPE_BACKLOG_S = 20.0         # s of controller cycles a lagging console may fall behind
 GRAPH_POLL_PERIOD = 0.5        # s of wall time between looks at the node graph (a liveness view)
@@ -84,10 +87,9 @@ class ConsoleRos:
                               topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                               topics.DIAGNOSTICS_QOS)
-        goal_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                              reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_goal = n.create_publisher(String, GOAL_TOPIC, goal_qos)
+        self.pub_goal = n.create_publisher(String, GOAL_TOPIC, topics.GOAL_QOS)   # never publishes:
+        # it tells whether the trajectory node takes the protocol (its subscription matches)
+        self._requests = {}                    # goal id -> the publisher of its request
         self.pub_named = n.create_publisher(String, topics.NAMED_GOAL, 10)
         self.pub_joint = n.create_publisher(JointTrajectory, topics.JOINT_GOAL, 10)
         self.pub_pose = n.create_publisher(PoseStamped, topics.POSE_GOAL, 10)
@@ -193,6 +195,7 @@ class ConsoleRos:
             self.board.take_diagnostic(st.name, self.topics.level_of(st), st.message, v)
             self.board.take_trajectory(v)
             self.tracker.take_status(v)
+            self._release_answered(v)
 
     def _on_controller(self, msg):
         for st in msg.status:
@@ -225,19 +228,33 @@ class ConsoleRos:
         not take /umis/trajectory/goal yet, the goal goes out on the older per-kind topics
         (:meth:`_send_legacy`). Raises GoalError when it cannot go out at all.
         """
-        from std_msgs.msg import String
         protocol = self.goal_protocol()
         if not protocol:
             raise GoalError(f'no trajectory node on the graph: nobody subscribes to {GOAL_TOPIC} '
                             f'or {self.topics.NAMED_GOAL} (is the graph up, on this ROS domain?)')
         if protocol == 'json':
             self.tracker.sent(goal, legacy=False)
-            self.pub_goal.publish(String(data=json.dumps(goal)))
+            data = json.dumps(goal)
+            self._calls.put(lambda: self._publish_request(goal['goal_id'], data))
         else:
             self._send_legacy(goal)
         self.note(f'goal {goal["goal_id"]} sent ({protocol}): '
                   + json.dumps({k: v for k, v in goal.items() if k != 'goal_id'}))
         return protocol
+
+    def _publish_request(self, goal_id: str, data: str):
+        """On the ROS thread: the request from a publisher of its own, released once the goal
+        is answered (the protocol's rule: a trajectory node started later must not get an
+        answered request again from this publisher's transient-local history)."""
+        from std_msgs.msg import String
+        publisher = self.node.create_publisher(String, self.topics.GOAL_REQUEST, self.topics.GOAL_QOS)
+        self._requests[goal_id] = publisher
+        publisher.publish(String(data=data))
+
+    def _release_answered(self, values: dict):
+        goal_id = values.get('goal_id', '')
+        if goal_id in self._requests and values.get('state', '') in ANSWERED:
+            self.node.destroy_publisher(self._requests.pop(goal_id))
 
     def _send_legacy(self, goal: dict):
         """The older topics: a named move (String), a joint goal (JointTrajectory, one point at
