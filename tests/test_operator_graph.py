@@ -296,3 +296,49 @@ def test_up_serve_holds_until_ctrl_c_and_the_commands_reach_it(tmp_path):
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait(timeout=30)
+
+
+def test_up_console_serves_the_page_on_the_served_graph_and_ends_with_it(tmp_path):
+    import socket
+    import urllib.request
+    probe = HandStartedGraph(str(tmp_path))
+    domain = probe.env['ROS_DOMAIN_ID']
+    with socket.socket() as s:                                   # a free port for the page
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    p = subprocess.Popen([os.path.join(BIN, 'umis'), 'up', '--console', str(port), '--domain', domain,
+                          '--log-dir', str(tmp_path / 'logs')], env=probe.env, stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if 'Ctrl-C stops the graph' in line:
+                break
+        text = ''.join(lines)
+        assert f'console on http://127.0.0.1:{port}/' in text, text
+        csv = ''
+        while time.monotonic() < deadline and 't' not in csv[:3]:
+            try:                                                 # the console's own start-up
+                with urllib.request.urlopen(f'http://127.0.0.1:{port}/scope.csv', timeout=5) as r:
+                    csv = r.read().decode()
+            except OSError:
+                time.sleep(1.0)
+        rows = csv.splitlines()
+        assert rows and rows[0].startswith('t'), csv[:500]
+        time.sleep(2.0)
+        with urllib.request.urlopen(f'http://127.0.0.1:{port}/scope.csv', timeout=5) as r:
+            assert len(r.read().decode().splitlines()) > 1         # cycles of the served graph
+        os.killpg(p.pid, signal.SIGINT)
+        rest, _ = p.communicate(timeout=90)
+        assert p.returncode == 0 and 'every node stopped' in rest, text + rest
+        with pytest.raises(ProcessLookupError):
+            os.killpg(p.pid, 0)                                  # the console ended with the graph
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)

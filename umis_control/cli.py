@@ -269,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--serve', action='store_true',
                    help='start the graph with the arm at --move\'s start pose and hold it until '
                         'Ctrl-C, for umis move/stop/pose/status (no recorder unless --record)')
+    p.add_argument('--console', nargs='?', type=int, const=8080, default=None, metavar='PORT',
+                   help='with --serve (implied): also the live console on http://127.0.0.1:PORT/ '
+                        '(default: none; PORT defaults to 8080)')
     _add_isolation(p)
     _add_common(p)
     p.set_defaults(func=cmd_up)
@@ -359,14 +362,17 @@ def cmd_up(args) -> int:
                            unmodelled_payload_mass=args.unknown_payload,
                            separate_boards=args.separate_boards,
                            domain=args.domain, network=args.network)
-    if args.serve:
+    if args.console is not None and not 0 < args.console < 65536:
+        raise CliError(f'--console: a port 1..65535, got {args.console}')
+    if args.serve or args.console is not None:
         from .run import serve
         if args.record:
             import os
             if os.path.exists(args.record):
                 raise CliError(f'--record {args.record}: exists already (nothing was overwritten)')
             options.record = args.record
-        return serve(options, args.move)
+        options.log_dir = _log_dir(args, 'up')      # stated, as a run's (not a temporary folder)
+        return serve(options, args.move, console_port=args.console)
     if not args.no_record:
         import os
         from .run import default_record_dir

@@ -14,11 +14,12 @@ import json
 import os
 import time
 from dataclasses import replace
+from typing import Optional
 
 import numpy as np
 
 from umis_control.analysis import SEED, max_x_deviation, move_tables
-from umis_control.launcher import GraphError, GraphOptions, started_graph
+from umis_control.launcher import Graph, GraphError, GraphOptions, started_graph
 from umis_control.model import load_description
 from umis_control.model.robot import RobotModel
 
@@ -80,11 +81,13 @@ def run_move(options: GraphOptions, move: str, settle: float = 0.5, hold: float 
     return out
 
 
-def serve(options: GraphOptions, move: str = 'reference', out=print) -> int:
+def serve(options: GraphOptions, move: str = 'reference', out=print,
+          console_port: Optional[int] = None) -> int:
     """`umis up --serve`: start the graph with the arm at ``move``'s start pose, wait until
     the controller holds it, say how to reach it, and keep it holding until Ctrl-C (then every
     process is ended, by PID). Sim time runs freely (no gate): the commands' goals start on
-    the next cycles. Returns the exit code (4: a node died)."""
+    the next cycles. ``console_port``: also `umis console` on that port, as a child process
+    on the graph's domain, ended with it. Returns the exit code (4: a node died)."""
     import sys
     description = load_description(options.config or None)
     named = description.move(move)            # KeyError names the known moves
@@ -99,6 +102,11 @@ def serve(options: GraphOptions, move: str = 'reference', out=print) -> int:
         out(f'[umis] the graph holds the arm at [{start}] ({move}\'s start), {options.mode}; '
             f'ROS domain {domain}, discovery {rng}; logs in {graph.log_dir}'
             + (f'; recording {options.record}' if options.record else ''))
+        console = None
+        if console_port is not None:
+            console = _start_console(env, options.config, console_port, graph.log_dir)
+            out(f'[umis] console on http://127.0.0.1:{console_port}/ (its log: '
+                f'{os.path.join(graph.log_dir, "console.log")})')
         out(f'[umis] from another terminal:\n'
             f'  export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE={rng}\n'
             f'  umis status; umis move {move}; umis pose --watch; umis stop\n'
@@ -109,10 +117,27 @@ def serve(options: GraphOptions, move: str = 'reference', out=print) -> int:
             while True:
                 monitor.spin(0.5)
                 graph.check_alive()
+                if console is not None and console.poll() is not None:
+                    raise GraphError(f'the console exited with code {console.returncode} (see '
+                                     f'{os.path.join(graph.log_dir, "console.log")})')
         except (KeyboardInterrupt, ExternalShutdownException):   # Ctrl-C (rclpy's handler: the latter)
             out('[umis] stopping the graph ...')
+        finally:
+            if console is not None:
+                Graph._end([console], 10.0)
     out('[umis] every node stopped')
     return 0
+
+
+def _start_console(env: dict, config: str, port: int, log_dir: str):
+    """`umis console` as a child process on the graph's environment, by PID."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, '-m', 'umis_control.cli', 'console', '--port', str(port)]
+    if config:
+        cmd += ['--config', config]
+    with open(os.path.join(log_dir, 'console.log'), 'w') as log:    # the child keeps its copy
+        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
 def _from_recording(model, path: str, rec, counts: dict) -> dict:
