@@ -83,3 +83,96 @@ def test_umis_up_runs_an_enp_move_on_the_whole_graph(tmp_path, name):
     # the launcher's tables (from the recording) say the same
     assert max(result['tables']['max_joint_error']) < tolerances.path[0] / 10
     assert result['true_deviation']['norm'] < 1e-3
+
+
+def _serve_enp(tmp_path, *extra):
+    """`umis up --serve --config enp.yaml` (its own free domain), until the graph holds."""
+    import signal
+    import time
+    env = dict(os.environ)
+    for k in ('ROS_DOMAIN_ID', 'UMIS_DOMAIN_ID', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
+        env.pop(k, None)
+    p = subprocess.Popen([sys.executable, '-m', 'umis_control.cli', 'up', '--serve', '--config', ENP,
+                          '--move', 'line', '--log-dir', str(tmp_path / 'logs'), *extra],
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         start_new_session=True)
+    lines, deadline = [], time.monotonic() + 240
+    while time.monotonic() < deadline:
+        line = p.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if 'Ctrl-C stops the graph' in line:
+            break
+    text = ''.join(lines)
+    exports = [l for l in lines if l.strip().startswith('export ROS_DOMAIN_ID=')]
+    assert exports, text
+    for part in exports[0].split()[1:]:
+        k, v = part.split('=')
+        env[k] = v
+    def end():
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+            try:
+                p.communicate(timeout=90)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=30)
+    return p, env, end
+
+
+def _cli(env, *args, timeout=300):
+    r = subprocess.run([sys.executable, '-m', 'umis_control.cli', *args, '--config', ENP, '--json'],
+                       env=env, capture_output=True, text=True, timeout=timeout)
+    return r.returncode, (json.loads(r.stdout.strip().splitlines()[-1]) if r.stdout.strip() else {}), r.stderr
+
+
+def test_the_operator_commands_drive_the_enp_arm_and_it_holds_under_gravity(tmp_path):
+    import time
+    p, env, end = _serve_enp(tmp_path)
+    try:
+        code, status, err = _cli(env, 'status')
+        assert code == 0 and status['missing'] == [], (status, err[-2000:])
+        code, first, err = _cli(env, 'pose')
+        assert code == 0, err[-2000:]
+        t0, q0 = first['time'], np.array(first['joints_measured'])
+        while True:                     # 2 s of sim time holding (wall time: what lockstep takes)
+            code, now, err = _cli(env, 'pose')
+            if now['time'] >= t0 + 2.0:
+                break
+            time.sleep(0.5)
+        assert np.abs(np.array(now['joints_measured']) - q0).max() < 1e-3, (first, now)
+        code, result, err = _cli(env, 'move', 'line')
+        assert code == 0 and result['state'] == 'succeeded', (result, err[-2000:])
+        code, stopped, err = _cli(env, 'stop')
+        assert code in (0, 1), err[-2000:]     # no move left to stop: said so, nothing moves
+    finally:
+        end()
+    assert p.returncode == 0
+
+
+def test_the_enp_line_with_the_exact_model_and_ideal_sensing_stays_on_the_line(tmp_path):
+    """The live graph, no friction and ideal sensing (the controller's model is the plant's):
+    the tool within 1e-5 m of the planned line (the recording's plant states, mcap_ros2)."""
+    env = dict(os.environ)
+    for k in ('ROS_DOMAIN_ID', 'UMIS_DOMAIN_ID', 'ROS_STATIC_PEERS'):
+        env.pop(k, None)
+    record = str(tmp_path / 'exact.mcap')
+    proc = subprocess.run([sys.executable, '-m', 'umis_control.cli', 'up', '--config', ENP, '--move',
+                           'line', '--no-friction', '--friction-compensation', 'none', '--ideal-sensing', '--record', record,
+                           '--log-dir', str(tmp_path / 'logs'), '--json'],
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout)
+    d = load_description(ENP)
+    model = RobotModel.from_description(d)
+    move = d.move('line')
+    period = 1.0 / d.control.rate
+    trajectory = plan_named_move(model, move, move.start, period)
+    t, q = _plant_states(record)
+    start = result['start_time']
+    during = (t >= start) & (t <= start + trajectory.duration)
+    index = np.clip(np.round((t[during] - start) / period).astype(int), 0, len(trajectory) - 1)
+    deviation = [np.linalg.norm(tool_pose(model, qk)[:3, 3] - tool_pose(model, trajectory.positions[k])[:3, 3])
+                 for qk, k in zip(q[during], index)]
+    assert max(deviation) < 1e-5, max(deviation)
