@@ -246,7 +246,9 @@ def test_unstamped_topics_are_logged_at_sim_time(bridged_run):
         assert len(deserialize_message(payload, Float64MultiArray).data) > 0
     assert sum(t in forwarded for t, _ in drives) >= 0.99 * len(drives)
     # the server's time: /clock's as the bridge received it, at most every 10 ms of sim time
-    assert len(s.times) > 100 and set(s.times[:-1]) <= forwarded
+    # (time messages go to every client; those before its /clock subscription matched have no
+    # forwarded sample to compare with)
+    assert len(s.times) > 100 and {t for t in s.times[:-1] if t >= min(forwarded)} <= forwarded
     assert all(b - a >= 10_000_000 for a, b in zip(s.times, s.times[1:]))
 
 
