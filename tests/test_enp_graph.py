@@ -88,22 +88,12 @@ def test_umis_up_runs_an_enp_move_on_the_whole_graph(tmp_path, name):
 def _serve_enp(tmp_path, *extra):
     """`umis up --serve --config enp.yaml` (its own free domain), until the graph holds."""
     import signal
-    import time
     env = dict(os.environ)
     for k in ('ROS_DOMAIN_ID', 'UMIS_DOMAIN_ID', 'ROS_STATIC_PEERS', 'ROS_LOCALHOST_ONLY'):
         env.pop(k, None)
-    p = subprocess.Popen([sys.executable, '-m', 'umis_control.cli', 'up', '--serve', '--config', ENP,
-                          '--move', 'line', '--log-dir', str(tmp_path / 'logs'), *extra],
-                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                         start_new_session=True)
-    lines, deadline = [], time.monotonic() + 240
-    while time.monotonic() < deadline:
-        line = p.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-        if 'Ctrl-C stops the graph' in line:
-            break
+    from served_graph import start_served
+    p, lines = start_served([sys.executable, '-m', 'umis_control.cli', 'up', '--serve', '--config',
+                             ENP, '--move', 'line', '--log-dir', str(tmp_path / 'logs'), *extra], env)
     text = ''.join(lines)
     exports = [l for l in lines if l.strip().startswith('export ROS_DOMAIN_ID=')]
     assert exports, text

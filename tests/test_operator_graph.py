@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from served_graph import start_served
 from conftest import END_POSE_8_1, JOINTS_3_91, ros_test_env
 
 pytestmark = pytest.mark.graph
@@ -269,19 +270,9 @@ def test_no_graph_exits_4_naming_the_missing_trajectory_node(tmp_path):
 def test_up_serve_holds_until_ctrl_c_and_the_commands_reach_it(tmp_path):
     probe = HandStartedGraph(str(tmp_path))
     domain = probe.env['ROS_DOMAIN_ID']
-    p = subprocess.Popen([os.path.join(BIN, 'umis'), 'up', '--serve', '--domain', domain, '--log-dir',
-                          str(tmp_path / 'logs')], env=probe.env, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    lines = []
+    p, lines = start_served([os.path.join(BIN, 'umis'), 'up', '--serve', '--domain', domain,
+                             '--log-dir', str(tmp_path / 'logs')], probe.env, timeout=180)
     try:
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline:
-            line = p.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if 'Ctrl-C stops the graph' in line:
-                break
         text = ''.join(lines)
         assert 'Ctrl-C stops the graph' in text, text
         assert f'export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST' in text
@@ -306,19 +297,10 @@ def test_up_console_serves_the_page_on_the_served_graph_and_ends_with_it(tmp_pat
     with socket.socket() as s:                                   # a free port for the page
         s.bind(('127.0.0.1', 0))
         port = s.getsockname()[1]
-    p = subprocess.Popen([os.path.join(BIN, 'umis'), 'up', '--console', str(port), '--domain', domain,
-                          '--log-dir', str(tmp_path / 'logs')], env=probe.env, stdout=subprocess.PIPE,
-                         stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    lines = []
+    p, lines = start_served([os.path.join(BIN, 'umis'), 'up', '--console', str(port), '--domain',
+                             domain, '--log-dir', str(tmp_path / 'logs')], probe.env, timeout=180)
+    deadline = time.monotonic() + 180
     try:
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline:
-            line = p.stdout.readline()
-            if not line:
-                break
-            lines.append(line)
-            if 'Ctrl-C stops the graph' in line:
-                break
         text = ''.join(lines)
         assert f'console on http://127.0.0.1:{port}/' in text, text
         csv = ''
