@@ -202,3 +202,43 @@ def test_a_move_with_instants_skipped_is_not_taken_for_a_jump(core):
         s = ReferenceSample(k * P * 1e-9, q, np.zeros(6), np.zeros(6), 100 * P * 1e-9, 'm')
         core.take_reference(k * P, s)
     assert core.rejected_references == 0
+
+
+@pytest.fixture
+def realtime_core(model):
+    return ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned', 0.0025,
+                                                       'none', q_start=q0),
+                           period=0.0025, max_data_age=0.0075, lockstep=False)
+
+
+@pytest.mark.parametrize('lockstep', [True, False])
+def test_a_moves_first_sample_seen_after_skipped_instants(model, lockstep):
+    """Real time: the first sample the controller sees may come some instants after the move's
+    start (its id): the rate from the hold is judged over that gap. Lockstep sees every instant,
+    so there the gap is one period; a gap longer than MAX_SKIPPED_START cycles is not allowed."""
+    from umis_control.control.cycle import MAX_SKIPPED_START
+    core = ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned', 0.0025,
+                                                       'none', q_start=q0),
+                           period=0.0025, max_data_age=0.0075, lockstep=lockstep)
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    start, seen = 1, 4                     # the move starts at instant 1, seen first at 4
+    v = core.velocity_limits[1] * 0.9
+    q = Q.copy()
+    q[1] += (seen - start + 1) * 0.0025 * v          # moved at 0.9 of the limit since its start
+    s = ReferenceSample(seen * P * 1e-9, q, np.zeros(6), np.zeros(6), 100 * P * 1e-9, str(start * P))
+    core.take_reference(seen * P, s)
+    assert core.rejected_references == (1 if lockstep else 0)
+    if not lockstep:                       # a forged start long ago buys no more than the cap
+        core2 = ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned',
+                                                            0.0025, 'none', q_start=q0),
+                                period=0.0025, max_data_age=0.0075, lockstep=False)
+        core2.take_reference(0, None)
+        core2.take_reports(0, _all())
+        far = Q.copy()
+        far[1] += (MAX_SKIPPED_START + 5) * 1.5 * 0.0025 * core.velocity_limits[1]
+        k = 10_000
+        core2.take_reference(k * P, ReferenceSample(k * P * 1e-9, far, np.zeros(6), np.zeros(6),
+                                                    (k + 100) * P * 1e-9, '0'))
+        assert core2.rejected_references == 1
+        assert 'jumps' in next(iter(core2.refused_references.values()))

@@ -185,13 +185,36 @@ def test_real_time_counts_late_cycles():
     def on_spin(p):
         if p.loop.cycle == 2:
             p.now += 0.1                               # one slow moment: 40 periods late
-    ports = Ports(on_spin, cycles=6)
-    loop = _loop(ports, mode='realtime')
+    ports = Ports(on_spin)
+    loop = _loop(ports, mode='realtime', duration=6 * 0.001)      # 6 cycles of 2 periods
     loop.run()
     assert loop.late_cycles >= 1 and loop.worst_lateness > 0.09
     loop.finish()
     assert ports.diags[-1][:2] == ('ok', 'finished')
     assert ports.diags[-1][2]['late_cycles'] == loop.late_cycles and ports.frames[-1][0] == 6
+
+
+def test_a_stop_publishes_no_frame_after_the_last_cycle_began():
+    """Ctrl-C ends the loop wherever it is; the node then calls finish(): after a stop (not a
+    normal end) it publishes nothing, so no instant is ever published twice."""
+    ports = Ports(_boards_answer(), cycles=4)
+    loop = _loop(ports)
+    loop.run()
+    published = list(ports.frames)
+    loop.finish()
+    assert ports.frames == published and [f[0] for f in published] == [0, 1, 2, 3]
+    assert not any(d[1] == 'finished' for d in ports.diags)
+
+
+def test_the_frame_of_an_instant_is_always_its_own_state():
+    """The cycle index and its samples change in one assignment (a stop between the two can
+    never publish one instant's state under another's stamp)."""
+    ports = Ports(_boards_answer(), cycles=3)
+    loop = _loop(ports)
+    loop.run()
+    cycle, samples = loop.frame_state
+    assert cycle == loop.cycle == 3 and samples is loop.samples
+    assert np.array_equal(samples[0][-1], loop.plant.q)       # the state reached at t_3
 
 
 def test_parameters_and_options():

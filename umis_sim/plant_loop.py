@@ -81,7 +81,6 @@ class PlantLoop:
         self.dof, self.periods_per_cycle, self.mode = plant.dof, periods_per_cycle, mode
         self.duration, self.recorder_lag, self.startup_settle = duration, recorder_lag, startup_settle
         self.cycle_period_ns = int(round(plant.options.time_step * periods_per_cycle * 1e9))
-        self.cycle = 0
         self.late_cycles = 0
         self.worst_lateness = 0.0              # wall s past a cycle's deadline (real time)
         self.collector = DriveCollector(self.dof, periods_per_cycle)
@@ -90,10 +89,21 @@ class PlantLoop:
         self.refused_drives = 0
         # a board saturates its torque to the joint's limit: a drive beyond it is not a board's
         self.effort_limits = np.array([j.limits.effort for j in plant.description.joints])
+        self.ended = False                     # the run reached its duration (a normal end)
         state = plant.read()
-        self.samples = (np.tile(state.positions, (periods_per_cycle, 1)),
-                        np.tile(state.velocities, (periods_per_cycle, 1)),
-                        np.zeros((periods_per_cycle, self.dof)))
+        # (cycle, samples) change together, in one assignment: a stop (SIGINT raises wherever
+        # Python is) can never leave the samples of one instant under the stamp of another
+        self.frame_state = (0, (np.tile(state.positions, (periods_per_cycle, 1)),
+                                np.tile(state.velocities, (periods_per_cycle, 1)),
+                                np.zeros((periods_per_cycle, self.dof))))
+
+    @property
+    def cycle(self) -> int:
+        return self.frame_state[0]
+
+    @property
+    def samples(self):
+        return self.frame_state[1]
 
     # --- inputs ----------------------------------------------------------------------------
     def drive_problem(self, axis: int, cycle: int, data) -> str:
@@ -149,15 +159,17 @@ class PlantLoop:
 
     # --- one cycle --------------------------------------------------------------------------
     def publish(self):
-        self.ports.publish_frame(self.cycle, self.cycle * self.cycle_period_ns, self.samples)
+        cycle, samples = self.frame_state
+        self.ports.publish_frame(cycle, cycle * self.cycle_period_ns, samples)
 
     def integrate(self):
-        efforts, brakes = self.collector.inputs(self.cycle, latest=self.mode == 'realtime')
-        self.samples = integrate_cycle(self.plant, efforts, brakes)
-        self.cycle += 1
+        cycle = self.cycle
+        efforts, brakes = self.collector.inputs(cycle, latest=self.mode == 'realtime')
+        self.frame_state = (cycle + 1, integrate_cycle(self.plant, efforts, brakes))
 
     def finished(self) -> bool:
-        return self.duration > 0 and self.plant.time >= self.duration - 1e-12
+        self.ended = self.duration > 0 and self.plant.time >= self.duration - 1e-12
+        return self.ended
 
     def figures(self) -> dict:
         return {'sim_time': round(self.plant.time, 4), 'cycles': self.cycle,
@@ -301,7 +313,10 @@ class PlantLoop:
             ports.spin(0.0)
 
     def finish(self):
-        """A normal end (duration): the last cycle's frame and the figures."""
+        """A normal end (duration): the last cycle's frame and the figures. After a stop
+        (Ctrl-C) it publishes nothing: the last frame was published when its cycle began."""
+        if not self.ended:
+            return
         self.publish()
         lost = self.lost_boards()
         self.ports.diagnostics('warn' if lost else 'ok', 'finished', lost_boards=lost, **self.figures())

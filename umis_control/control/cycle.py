@@ -38,6 +38,17 @@ __all__ = ['ControllerCycle', 'CycleOutput', 'REPORT_MARGIN']
 
 REPORT_MARGIN = 0.5        # rad past a stop: no arm gets there; a report that says so is not data
 REPORT_MAX_VELOCITY = 1.0e4   # rad/s: beyond it a velocity is not an estimate of anything
+MAX_SKIPPED_START = 40      # real time: cycles of a move's start the controller may not have seen
+
+
+def _move_start(move_id: str, fallback: float) -> float:
+    """The sim time (s) a move starts at, from its id (the stream's start instant in ns); a
+    sample's own time when the id is not one (no allowance for skipped instants then)."""
+    try:
+        start = int(move_id) * 1e-9
+    except (TypeError, ValueError):
+        return fallback
+    return start if math.isfinite(start) and start <= fallback else fallback
 
 
 @dataclass
@@ -150,6 +161,9 @@ class ControllerCycle:
             origin, dt = prev.q, sample.time - prev.time      # (real time may skip instants)
         elif self.supervisor is not None and self.supervisor.hold_position is not None:
             origin, dt = self.supervisor.hold_position, self.period   # a move starts from it
+            if not self.lockstep:       # real time: the move's first instants may be skipped
+                skipped = sample.time - _move_start(sample.move_id, sample.time)
+                dt += min(skipped, MAX_SKIPPED_START * self.period)
         else:
             return ''
         jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
