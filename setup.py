@@ -56,6 +56,7 @@ setup(
         'console_scripts': [
             'umis = umis_control.cli:main',
             'plant = umis_sim.plant_node:main',
+            'plant_with_boards = umis_sim.plant_node:main_with_boards',
             'joint_board = umis_sim.joint_board_node:main',
             'joint_boards = umis_sim.joint_board_node:main_all',
             'controller = umis_control.controller_node:main',

@@ -1,6 +1,6 @@
 """Where a lockstep cycle's time goes: microseconds per process per 2.5 ms controller cycle.
 
-    python bench/bench_cycle_budget.py [--runs 3] [--setups reference,bus,bus+recorder]
+    python bench/bench_cycle_budget.py [--runs 3] [--setups reference,bus,bus+recorder,wired,wired+recorder]
 
 The whole graph runs the reference move (as `umis up --move reference` does) with a probe in
 every process (bench/cycle_probe/sitecustomize.py: rclpy's publish and every callback timed by
@@ -40,6 +40,11 @@ SETUPS = {
     'bus': ('boards on the bus, no recorder', lambda tmp, i: {}),
     'bus+recorder': ('boards on the bus, MCAP recorder on every topic (umis up, the demo)',
                      lambda tmp, i: dict(record=os.path.join(tmp, f'run{i}.mcap'))),
+    'wired': ('boards in the plant\'s process (--boards-with-plant), no recorder',
+              lambda tmp, i: dict(boards_with_plant=True)),
+    'wired+recorder': ('boards in the plant\'s process, MCAP recorder on every topic',
+                       lambda tmp, i: dict(boards_with_plant=True,
+                                           record=os.path.join(tmp, f'wired{i}.mcap'))),
 }
 
 
@@ -127,7 +132,7 @@ def run_once(options, folder):
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--runs', type=int, default=3)
-    p.add_argument('--setups', default='reference,bus,bus+recorder',
+    p.add_argument('--setups', default='reference,bus,bus+recorder,wired,wired+recorder',
                    help=f'comma-separated, of: {", ".join(SETUPS)} (default: all)')
     a = p.parse_args()
     from umis_control.launcher import GraphOptions

@@ -161,8 +161,7 @@ def test_realtime_up_reports_its_lateness_and_ends_honestly():
         else:
             assert code == 1 and result['state'] in ('aborted', 'rejected')
             # an honest end names its cause: a watchdog, a fault, lateness, or a reference
-            # sample refused (in real time the controller may see a move's first sample after
-            # skipped instants, judged against the hold: seen once in CI, noted for issue 10)
+            # sample refused (its reason says which check)
             assert 'watchdog' in result['reason'] or 'fault' in result['reason'] \
                 or 'late' in result['reason'] or 'reference refused' in result['reason'], \
                 result['reason']

@@ -258,7 +258,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help='kg at the tool: the plant carries it, the controller and the planner know it')
     p.add_argument('--unknown-payload', type=_finite_float, default=0.0, metavar='KG',
                    help='kg more at the tool that only the plant knows of (robustness studies)')
-    p.add_argument('--separate-boards', action='store_true', help='one process per board')
+    boards = p.add_mutually_exclusive_group()
+    boards.add_argument('--separate-boards', action='store_true', help='one process per board')
+    boards.add_argument('--boards-with-plant', action='store_true',
+                        help='the joint boards in the plant\'s process, wired to it (the frame and '
+                             'drives are calls, still published); the same data, faster')
     p.add_argument('--log-dir', default='', metavar='DIR',
                    help='where the nodes\' logs go, one file per node (default: '
                         'umis_up_<date>_<time>_<pid>/ in $ROS_LOG_DIR, else $ROS_HOME/log, else '
@@ -361,6 +365,7 @@ def cmd_up(args) -> int:
                            perturbation_seed=args.perturbation_seed, payload_mass=args.payload,
                            unmodelled_payload_mass=args.unknown_payload,
                            separate_boards=args.separate_boards,
+                           boards_with_plant=args.boards_with_plant,
                            domain=args.domain, network=args.network)
     if args.console is not None and not 0 < args.console < 65536:
         raise CliError(f'--console: a port 1..65535, got {args.console}')

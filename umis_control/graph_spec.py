@@ -46,6 +46,7 @@ class GraphOptions:
     perturbation_seed: int = 0
     ideal_sensing: bool = False
     separate_boards: bool = False
+    boards_with_plant: bool = False  # the boards in the plant's process (wired to it; the bus on DDS)
     initial_positions: Optional[tuple] = None
     extra_board_params: dict = field(default_factory=dict)
     extra_plant_params: dict = field(default_factory=dict)
@@ -100,7 +101,11 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
         plant.update(required_subscriber_node='recorder',
                      required_subscriber_topics=recorded_topics(
                          _dof(o), not o.separate_boards and o.extra_board_params.get('bus', True)))
-    if o.separate_boards:
+    if o.boards_with_plant and (o.separate_boards or not o.extra_board_params.get('bus', True)):
+        raise ValueError('boards with the plant are on the bus: not with separate boards or bus:=false')
+    if o.boards_with_plant:
+        pass                            # started with the plant (below)
+    elif o.separate_boards:
         for axis in range(1, _dof(o) + 1):
             nodes.append(NodeSpec(f'joint_board_{axis}', 'umis_sim.joint_board_node', 'joint_board',
                                   dict(boards, axis=axis), realtime_class=True))
@@ -118,7 +123,15 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
                           dict(common, first_goal_at=float(o.first_goal_at) if lockstep else 0.0,
                                payload_mass=float(o.payload_mass),
                                **({} if lockstep else {'lead_cycles': REALTIME_LEAD_CYCLES}))))
-    nodes.append(NodeSpec('plant', 'umis_sim.plant_node', 'plant', plant, realtime_class=True))
+    if o.boards_with_plant:             # one process: the boards' parameters beside the plant's
+        shared = {k for k in boards if k in plant and boards[k] != plant[k]}
+        if shared:
+            raise ValueError(f'boards with the plant: parameters {sorted(shared)} differ between '
+                             'the plant and the boards')
+        nodes.append(NodeSpec('plant', 'umis_sim.plant_node', 'plant_with_boards', dict(boards, **plant),
+                              ('--with-boards',), realtime_class=True))
+    else:
+        nodes.append(NodeSpec('plant', 'umis_sim.plant_node', 'plant', plant, realtime_class=True))
     return nodes
 
 

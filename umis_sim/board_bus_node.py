@@ -16,9 +16,13 @@ class BoardBus(Node):
     combined topics (:data:`topics.BOARDS_STATE`, :data:`topics.BOARDS_DRIVE`) of
     :class:`umis_sim.board_bus.BusSegment`."""
 
-    def __init__(self, joint_names, periods: int, **kwargs):
+    def __init__(self, joint_names, periods: int, drive_sink=None, **kwargs):
+        """``drive_sink(cycle, data)``: boards wired to the plant in its process (the plant node's
+        ``--with-boards``): the plant's frame comes by a call to :meth:`on_frame`, not the
+        topic, and each combined drive goes to the sink as well as on its topic (observers)."""
         super().__init__('joint_boards', namespace='/umis', **kwargs)
         self.boards = []
+        self.drive_sink = drive_sink
         dof = len(joint_names)
         self.segment = BusSegment(dof)
         self.state_msg = JointState(name=list(joint_names))
@@ -28,7 +32,8 @@ class BoardBus(Node):
             MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
         self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
         self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
+        if drive_sink is None:
+            self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
         self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
 
     def on_frame(self, msg):
@@ -60,4 +65,6 @@ class BoardBus(Node):
     def _publish_drive(self, drive):
         if drive is not None:
             self.drive_msg.layout.data_offset, self.drive_msg.data = drive
+            if self.drive_sink is not None:
+                self.drive_sink(*drive)
             self.pub_drive.publish(self.drive_msg)

@@ -27,7 +27,9 @@ def one_board():
     return [JointBoardNode(axis)]
 
 
-def all_boards():
+def all_boards(drive_sink=None):
+    """Every board on the bus; ``drive_sink``: wired to the plant in its process
+    (:class:`umis_sim.board_bus_node.BoardBus`), the bus then required."""
     from rclpy.parameter import Parameter
     probe = Node('joint_boards', namespace='/umis', start_parameter_services=False)
     p = declare_schema(probe, BOARDS_PROCESS_PARAMETERS)
@@ -36,7 +38,10 @@ def all_boards():
         names = load_description(p.config or None).joint_names
     except DescriptionError as exc:
         raise StartupError(str(exc)) from None
-    bus = BoardBus(names, p.periods_per_cycle) if p.bus else None
+    if drive_sink is not None and not p.bus:
+        raise StartupError('parameter bus: boards wired to the plant (--with-boards) are on the '
+                           'bus; bus:=false needs the boards in their own process')
+    bus = BoardBus(names, p.periods_per_cycle, drive_sink) if p.bus else None
     nodes = [bus] if bus else []
     try:
         boards = [JointBoardNode(a, [Parameter('axis', value=a)], bus=bus)

@@ -1,10 +1,18 @@
 """The plant node: the arm in pybullet, owner of sim time (ROS shell of umis_sim.plant_loop).
 
     ros2 run umis plant --ros-args -p mode:=lockstep
+    ros2 run umis plant --with-boards --ros-args -p mode:=lockstep     # the boards in it
 
 It publishes /clock, the encoder frame of each cycle and the true joint states, takes the
 boards' drives (per axis or on the bus) and the recorder's progress, and answers the loop's
 questions about the graph (is a board, the recorder, still there?) from the middleware.
+
+``--with-boards``: the joint boards run in the plant's process, wired to it as drive boards
+are wired to their motors and encoders (the encoder frame and the drives are calls; both are
+still published, for observers); the EtherCAT side (the boards' combined report, the
+controller's commands, each board's services and diagnostics) stays on the graph. The same
+cores compute the same values in the same order: a lockstep run is bit-identical to the
+boards in their own process, with two fewer hand-offs per cycle on the plant's path.
 """
 from __future__ import annotations
 
@@ -31,8 +39,10 @@ _LEVEL = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': Dia
 
 
 class PlantNode(Node):
-    def __init__(self, **kwargs):
+    def __init__(self, with_boards: bool = False, **kwargs):
         super().__init__('plant', namespace='/umis', **kwargs)
+        self.with_boards = with_boards
+        self.bus = None                   # with_boards: the boards' bus node (umis_sim.board_bus_node)
         p = declare_schema(self, PLANT_PARAMETERS)
         try:
             description = load_description(p.config or None)
@@ -54,15 +64,20 @@ class PlantNode(Node):
         self.pub_states = self.create_publisher(JointState, topics.PLANT_JOINT_STATES, topics.OBSERVED_QOS)
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
-        for axis in range(1, self.dof + 1):
+        for axis in range(1, self.dof + 1) if not with_boards else ():
             self.create_subscription(Float64MultiArray, topics.board_drive_topic(axis),
                                      lambda msg, a=axis: self._warn(self.loop.take_drive(
                                          a, msg.layout.data_offset, msg.data)), topics.CONTROL_QOS)
-        self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self._warn(
-            self.loop.take_bus_drive(int(msg.layout.data_offset), msg.data)), topics.CONTROL_QOS)
+        if not with_boards:
+            self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self._warn(
+                self.loop.take_bus_drive(int(msg.layout.data_offset), msg.data)), topics.CONTROL_QOS)
         if p.recorder_lag_cycles > 0:
             self.create_subscription(Clock, topics.RECORDER_PROGRESS, lambda msg: self.loop.take_recorder_progress(
                 topics.stamp_to_ns(msg.clock)), topics.CONTROL_QOS)
+
+    def take_wired_drive(self, cycle: int, data):
+        """The boards in this process: their combined drive, by a call."""
+        self._warn(self.loop.take_bus_drive(int(cycle), data))
 
     def _warn(self, text: str):
         if text:
@@ -79,6 +94,8 @@ class PlantNode(Node):
         log(self.get_logger(), level, text)
 
     def board_alive(self, axis: int) -> bool:        # the middleware's graph, never a timeout
+        if self.with_boards:
+            return True                   # in this process: they end with it
         return (self.count_publishers(topics.board_drive_topic(axis)) > 0
                 or self.count_publishers(topics.BOARDS_DRIVE) > 0)
 
@@ -97,6 +114,8 @@ class PlantNode(Node):
         self.frame.velocity = vel.ravel().tolist()
         self.frame.effort = eff.ravel().tolist()
         self.pub_frame.publish(self.frame)
+        if self.bus is not None:          # the boards wired to the plant: the frame by a call
+            self.bus.on_frame(self.frame)
         topics.set_stamp(self.joint_states.header.stamp, t_ns)
         self.joint_states.position = pos[-1].tolist()
         self.joint_states.velocity = vel[-1].tolist()
@@ -117,7 +136,7 @@ class PlantNode(Node):
         self.pub_diag.publish(arr)
 
     def graph_ready(self) -> bool:
-        if self.count_subscribers(topics.PLANT_FRAME) < 1:
+        if self.bus is None and self.count_subscribers(topics.PLANT_FRAME) < 1:
             return False
         if self.count_publishers(topics.BOARDS_DRIVE) < 1 and any(
                 self.count_publishers(topics.board_drive_topic(a)) < 1 for a in range(1, self.dof + 1)):
@@ -134,14 +153,28 @@ class PlantNode(Node):
         return True
 
 
-def main(args=None):
+def main_with_boards(args=None):
+    """The plant with the joint boards in its process (``ros2 run umis plant_with_boards``)."""
+    return main(args, with_boards=True)
+
+
+def main(args=None, with_boards=None):
+    if with_boards is None:
+        with_boards = '--with-boards' in (sys.argv if args is None else args)
     use_liveness_profile()            # before the participant exists
     rclpy.init(args=args)
     node = None
+    boards = []
     try:
-        node = PlantNode()
+        node = PlantNode(with_boards=with_boards)
         node.executor_ = EventsExecutor()
         node.executor_.add_node(node)
+        if with_boards:
+            from umis_sim.boards_process import all_boards
+            boards = all_boards(drive_sink=node.take_wired_drive)
+            node.bus = boards[0]
+            for b in boards:
+                node.executor_.add_node(b)
         freeze_startup_objects()
         try:
             node.loop.run()
@@ -167,6 +200,8 @@ def main(args=None):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for b in boards:
+            b.destroy_node()
         if node is not None:
             node.plant.close()
             node.destroy_node()
