@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from served_graph import start_served
+from umis_msgs_py.liveness import LEASE_DURATION
 from conftest import END_POSE_8_1, JOINTS_3_91, ros_test_env
 
 pytestmark = pytest.mark.graph
@@ -164,7 +165,7 @@ def test_a_rejected_goal_exits_1_with_the_reason(graph):
 def test_status_names_a_node_that_was_killed(graph):
     graph.stop('trajectory', signal.SIGKILL)
     try:
-        time.sleep(4.0)                                          # the 3 s lease
+        time.sleep(LEASE_DURATION + 1.0)                         # the participant's lease
         r = graph.umis('status', '--json')
         s = _json(r)
         assert r.returncode == 4, r.stdout + r.stderr

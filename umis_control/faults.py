@@ -20,13 +20,15 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from umis_msgs_py.liveness import LEASE_DURATION
+
 from .launcher import GraphError, GraphOptions, started_graph
 
 __all__ = ['FaultCase', 'CATALOGUE', 'run_fault', 'run_catalogue']
 
 INJECT_AFTER = 1.0          # sim s after the move's start
 OBSERVE = 1.5               # sim s watched after the injection (when sim time goes on)
-WALL_LIMIT = 40.0           # s: liveness detection takes up to the 3 s lease, plus margin
+WALL_LIMIT = 40.0           # s: liveness detection takes up to the 8 s lease, plus margin
 HOLD_TOLERANCE = 5e-3       # rad: "holds"
 INJECT_AT = 0.5 + 0.0025 + INJECT_AFTER   # the gated move starts at 0.5025 s (first_goal_at 0.5)
 COUNTS = ('injected_drops', 'injected_duplicates', 'injected_glitches', 'ignored_repeats',
@@ -117,8 +119,12 @@ def _check_controller_lost(o):
           f"move {o['move_state']!r}: {o['message']!r}", p)
     watchdog = [d for d in o['board_faults'] if 'controller left the graph' in d[1]]
     _need(len(watchdog) == 6, f"boards whose watchdog named the controller: {len(watchdog)}", p)
-    _need(all(d[0] - o['inject_sim'] <= 0.010 + 0.005 + 1e-9 for d in watchdog),
-          'a board braked later than its 10 ms watchdog (+2 cycles)', p)
+    # from the controller's last cycle (its last command), not from the launcher's view of sim
+    # time at the kill, which lags the plant by a few cycles on a loaded machine
+    last = o['controller_last_cycle']
+    _need(last is not None and all(d[0] - last <= 0.010 + 0.005 + 1e-9 for d in watchdog),
+          f'a board braked later than its 10 ms watchdog (+2 cycles) after the controller\'s last '
+          f'cycle at {last} s: {[round(d[0], 4) for d in watchdog]}', p)
     _need(_max_motion(o, (1, 2, 3)) < HOLD_TOLERANCE, 'braked axes moved', p)
     return p
 
@@ -321,7 +327,8 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
                                 and e[1].startswith('stopped'))
             if told and now >= inject_sim + OBSERVE:
                 break
-            if told and time.monotonic() - last_sim_change > 6.0:   # sim time has stopped
+            if told and time.monotonic() - last_sim_change > LEASE_DURATION + 4.0:   # sim time has stopped
+                # (longer than the participants' lease: a peer's death may take that long to be seen)
                 break
         monitor.spin(0.5)
         monitor.recording = False
@@ -371,6 +378,8 @@ def _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0
         'implausible_samples': monitor.controller_status.get('implausible_samples', ''),
         'max_tracking_error_rad': _max_tracking_error(monitor, inject_sim),
         'sim_time_after': round((times[-1] * 1e-9 - inject_sim) if times else 0.0, 4),
+        'controller_last_cycle': (round(max(monitor.data['measured']) * 1e-9, 4)
+                                  if monitor.data['measured'] else None),
         'wall_s': round(time.monotonic() - wall0, 1),
     }
     if options.record:

@@ -3,7 +3,7 @@
 In lockstep every handshake waits in sim time for as long as the peer is alive; whether it is
 alive is a question for the middleware, never for a wall-clock timeout on its data. A peer is
 alive while its publisher is on the DDS graph. Fast DDS removes a participant that has not
-announced itself for its lease duration: 20 s by default, 3 s with the profile shipped here
+announced itself for its lease duration: 20 s by default, 8 s with the profile shipped here
 (:data:`PROFILE`), which every node of the package loads unless the user has a profile of
 their own (``FASTRTPS_DEFAULT_PROFILES_FILE`` set). The announcements come from Fast DDS's
 threads, not from the node's Python code, so a busy or starved node is never taken for dead.
@@ -17,7 +17,7 @@ __all__ = ['PROFILE', 'PROFILE_VARIABLE', 'LEASE_DURATION', 'use_liveness_profil
 
 PROFILE = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'data', 'fastdds_liveness.xml')
 PROFILE_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
-LEASE_DURATION = 3.0           # s: a killed process leaves the graph within this (wall clock)
+LEASE_DURATION = 8.0           # s: a killed process leaves the graph within this (wall clock)
 CHECK_PERIOD = 0.1             # s of wall time between liveness checks of a waiting handshake
 
 
