@@ -247,14 +247,15 @@ moves:
 # plant, the boards and the controller. Each value's source is under assumptions:.
 fidelity:
   as_the_robot:                    # the real UMIS of the seed's chapter 10, as far as we know it
-    friction_factor: 2.0           # the arm's friction over the controller's estimate
+    friction_factor: [2.0, 2.0, 2.0, 1.0, 1.0, 1.0]   # the arm's friction over the controller's estimate, per axis
     model_error_percent: 10.0      # the controller's masses and inertias off the arm's (+-%)
     model_error_seed: 1
     board_phase_seed: 1            # the two control boards' phases against the frame, drawn
     torque_constant_error_percent: 10.0   # each drive's torque constant off nominal (+-%)
     torque_constant_seed: 1
     current_loop_bandwidth: 1000.0 # Hz, the drives' current loop
-    pid_response_time: 0.3         # s, the independent-PID baseline's tuning
+    pid_position_gain: 5.9         # 1/s, the PID baseline as a drive's cascade: position P loop
+    pid_response_time: 0.1         # s, ... over a velocity PI loop of this response time
 
 assumptions:
   joints.*.drive.encoder_counts_per_rev: >-

@@ -3,7 +3,8 @@
 Arguments: config (robot YAML, empty: shipped), law, gains, mode (lockstep|realtime),
 ideal_sensing, move (a named move of the config, sent once the graph runs; empty: none),
 record (an MCAP file: the recorder runs and sim time waits for it; empty: no recorder),
-network (false: localhost-only discovery, the default; true: the subnet).
+network (false: localhost-only discovery, the default; true: the subnet), fidelity (a profile
+of the config's fidelity: section, the emulated robot's imperfections; empty: the ideal emulator).
 
 The nodes and their parameters come from the graph specification that `umis up` starts too
 (umis_control.graph_spec): the two cannot drift apart. Every node loads the package's Fast DDS
@@ -17,7 +18,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 ARGUMENTS = {'config': '', 'law': 'computed_torque', 'gains': 'hand_tuned', 'mode': 'lockstep',
-             'ideal_sensing': 'false', 'move': '', 'record': '', 'network': 'false'}
+             'ideal_sensing': 'false', 'move': '', 'record': '', 'network': 'false', 'fidelity': ''}
 
 
 def options_from(values: dict):
@@ -32,7 +33,7 @@ def options_from(values: dict):
     return GraphOptions(config=values['config'], law=values['law'], gains=values['gains'],
                         mode=values['mode'], record=values['record'], initial_positions=start,
                         ideal_sensing=values['ideal_sensing'].lower() in ('true', '1'),
-                        first_goal_at=0.5 if move else 0.0)
+                        first_goal_at=0.5 if move else 0.0, fidelity=values['fidelity'])
 
 
 def _graph(context, *_):

@@ -171,8 +171,9 @@ def robot_runs(d):
 
 
 # the figures within a factor 2 of the seed's that the profile reaches (see the README:
-# the computed-torque wrist axes 4 and 6 and the PID's axes 2, 3 and 5 it does not)
-REACHED = {'computed_torque': (1, 2, 3, 5), 'independent_pid': (1, 4, 6)}
+# the computed-torque wrist axis 6 it does not)
+REACHED = {'computed_torque': (1, 2, 3, 4, 5), 'independent_pid': (1, 2, 3, 4, 5, 6)}
+REACHED_TOOL = {'computed_torque': ('x', 'z'), 'independent_pid': ('x',)}
 
 
 def test_the_profile_reaches_the_robots_table_10_3_on_these_axes(robot_runs):
@@ -184,12 +185,22 @@ def test_the_profile_reaches_the_robots_table_10_3_on_these_axes(robot_runs):
             assert 0.5 <= ours / seed <= 2.0, (law, axis, ours, seed)
 
 
+def test_the_profile_reaches_the_robots_table_10_4_on_these_coordinates(robot_runs):
+    for law, coordinates in REACHED_TOOL.items():
+        tool = robot_runs[law][1]['max_tool_error']
+        for k in coordinates:
+            assert 0.5 <= tool[k] / SEED['table_10_4'][law][k] <= 2.0, (law, k, tool[k])
+
+
 def test_the_profiles_figures_do_not_move(robot_runs):
     """Lockstep: the same inputs give the same run; these are its figures (rad)."""
-    want = PROFILE_FIGURES
-    for law in want:
+    # the figures below are printed to 6 significant digits (rounding: 5e-6 relative); the
+    # in-process lockstep gives the same bits every run, so anything beyond is a change
+    for law, want in PROFILE_FIGURES.items():
         got = robot_runs[law][1]['max_joint_error']
-        assert got == pytest.approx(want[law], rel=2e-5, abs=1e-9), law
+        assert got == pytest.approx(want, rel=2e-5, abs=1e-9), law
+        tool = robot_runs[law][1]['max_tool_error']
+        assert tool == pytest.approx(PROFILE_TOOL_FIGURES[law], rel=2e-5, abs=1e-9), law
 
 
 def test_friction_makes_the_computed_torque_error_of_axes_1_to_3(d, robot_runs):
@@ -202,9 +213,16 @@ def test_friction_makes_the_computed_torque_error_of_axes_1_to_3(d, robot_runs):
         assert off['max_joint_error'][i] < on['max_joint_error'][i] / 4
 
 
-PROFILE_FIGURES = {     # of the profile as shipped (friction_factor 2, pid_response_time 0.3 s)
-    'computed_torque': [0.0150541, 0.010903, 0.00990766, 0.0621828, 0.0141267, 0.0836126],
-    'independent_pid': [0.00835947, 0.00665233, 0.00368221, 0.0139986, 0.0251576, 0.00964759],
+PROFILE_FIGURES = {     # of the profile as shipped (friction factors 2 on axes 1-3 and 1 on the
+    # wrist, the PID as a cascade: position gain 5.9 1/s, velocity loop 0.1 s), rad
+    'computed_torque': [0.0148029, 0.0106301, 0.0102343, 0.0404042, 0.015035, 0.047965],
+    'independent_pid': [0.0083217, 0.0355942, 0.0255929, 0.0137065, 0.0116016, 0.0132201],
+}
+PROFILE_TOOL_FIGURES = {     # rad (Euler X-Y-Z), m
+    'computed_torque': {'phi': 0.289219, 'theta': 0.00404717, 'psi': 0.303266, 'x': 0.00582181,
+                        'y': 0.00196979, 'z': 0.00137584},
+    'independent_pid': {'phi': 0.0784185, 'theta': 0.00376942, 'psi': 0.080276, 'x': 0.0156747,
+                        'y': 0.00311039, 'z': 0.00119548},
 }
 
 
@@ -227,3 +245,114 @@ def test_board_and_plant_parameters_carry_the_options_to_the_cores(d):
     assert plant_options(PLANT_PARAMETERS.validate({'friction_factor': 2.0})).friction_factor == 2.0
     with pytest.raises(ParameterError, match='friction_factor'):
         PLANT_PARAMETERS.validate({'friction_factor': -1.0})
+
+
+# --- the PID baseline as a drive's cascade ----------------------------------------------
+
+def _cascade_on_an_inertia(friction, speed=0.2, seconds=6.0, position_gain=5.9):
+    """The law in closed loop on one unit inertia with a constant Coulomb friction (an
+    independent simulation: explicit Euler at 2 kHz, the law at 400 Hz), tracking a ramp."""
+    from umis_control.control.gains import response_time_pid_gains
+    from umis_control.control.laws import IndependentPID
+    from umis_control.model import RobotModel
+    model = RobotModel.from_description(load_description())
+    law = IndependentPID(model, response_time_pid_gains(0.1, 6), 0.0025, np.ones(6),
+                         position_gain=position_gain, velocity_response_time=0.1)
+    q = qd = 0.0
+    errors = []
+    for k in range(int(seconds / 0.0025)):
+        t = k * 0.0025
+        q_d = speed * t
+        errors.append(q_d - q)                    # the error the law sees at t
+        tau = law.torque(np.full(6, q), np.full(6, qd), np.full(6, q_d), np.full(6, speed),
+                         np.zeros(6))[0]
+        for _ in range(5):
+            acc = tau - friction * np.sign(qd) if qd != 0 or abs(tau) > friction else 0.0
+            qd += acc * 0.0005
+            q += qd * 0.0005
+    return errors
+
+
+def test_the_cascade_pid_follows_a_ramp_at_speed_over_position_gain_whatever_the_friction():
+    """A drive's axis loop without velocity feed-forward: the following error is v / K_pos,
+    the velocity integrator takes the friction (the robot's PID row: e_max ~ 0.17 s x v_max
+    on every axis)."""
+    for friction in (0.0, 0.5, 2.0):
+        e = _cascade_on_an_inertia(friction)
+        assert e[-1] == pytest.approx(0.2 / 5.9, rel=1e-3), friction
+    assert _cascade_on_an_inertia(0.5, position_gain=11.8)[-1] == pytest.approx(0.2 / 11.8, rel=1e-3)
+
+
+def test_the_cascade_is_the_profiles_pid_and_off_by_default(d):
+    from umis_control.control import build_law
+    from umis_control.model import RobotModel
+    q0 = np.array(d.move('reference').start)
+    ideal = build_law(RobotModel.from_description(d), 'independent_pid', 'hand_tuned', 0.0025,
+                      'coulomb', 'desired', q_start=q0)
+    assert ideal.position_gain == 0.0                       # the PID of (7.18)
+    c = apply(d, profile(d, 'as_the_robot')).controller_description
+    law = build_law(RobotModel.from_description(c), 'independent_pid', 'hand_tuned', 0.0025,
+                    'coulomb', 'desired', q_start=q0)
+    assert law.position_gain == 5.9
+    a = 4.73 / 0.1
+    assert (law.velocity_kv, law.velocity_ki) == (pytest.approx(2 * a), pytest.approx(a * a))
+    with pytest.raises(ValueError, match='pid_position_gain'):
+        Imperfections(pid_position_gain=-1.0)
+
+
+# --- per-axis friction factors ---------------------------------------------------------
+
+def test_friction_factors_per_axis_scale_each_axis_and_a_bad_list_is_refused(d):
+    q0 = (2.9677, 2.0966, -1.0120, -0.2599, 2.6127, 1.7645)
+    p = Plant(d, PlantOptions(friction_factor=(2.0, 1.0, 1.0, 1.0, 1.0, 3.0), initial_positions=q0))
+    try:
+        base = np.array([[j.friction.coulomb_positive, j.friction.coulomb_negative,
+                          j.friction.viscous_positive, j.friction.viscous_negative] for j in d.joints])
+        assert np.array_equal(p._friction[0], 2.0 * base[0]) and np.array_equal(p._friction[5], 3.0 * base[5])
+        assert np.array_equal(p._friction[1:5], base[1:5])
+    finally:
+        p.close()
+    with pytest.raises(ValueError, match='friction_factor: must be a finite factor >= 0, or 6'):
+        Plant(d, PlantOptions(friction_factor=(2.0, 1.0)))
+    with pytest.raises(ValueError, match='friction_factor: one factor per axis'):
+        apply(d, Imperfections(friction_factor=(2.0, 1.0)))
+    with pytest.raises(ValueError, match='friction_factor: must be a number'):
+        Imperfections(friction_factor=(2.0, -1.0, 1, 1, 1, 1))
+
+
+# --- the nodes take the profile by name --------------------------------------------------
+
+def test_each_nodes_fidelity_parameter_gives_it_its_part_of_the_profile(d):
+    from umis_control.control.controller_setup import CONTROLLER_PARAMETERS, build_controller
+    from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle
+    from umis_sim.plant_loop import PLANT_PARAMETERS, plant_options
+    im = profile(d, 'as_the_robot')
+    a = apply(d, im)
+    for axis in range(1, 7):
+        cfg = build_board_cycle(BOARD_PARAMETERS.validate({'axis': axis, 'fidelity': 'as_the_robot'}),
+                                d).board.config
+        assert cfg.torque_factor == a.drawn['torque_factors'][axis - 1]
+        assert cfg.phase_offset == a.phase_offsets[axis - 1]
+        assert cfg.current_loop_bandwidth == im.current_loop_bandwidth
+    po = plant_options(PLANT_PARAMETERS.validate({'fidelity': 'as_the_robot', 'payload_mass': 1.0}), d)
+    assert po.friction_factor == (2.0, 2.0, 2.0, 1.0, 1.0, 1.0)
+    assert po.payload_mass == 1.0 + im.unmodelled_payload_mass
+    c = build_controller(CONTROLLER_PARAMETERS.validate({'fidelity': 'as_the_robot'}), d)
+    assert [l.mass for l in c.model.description.links] == \
+        [l.mass for l in a.controller_description.links] != [l.mass for l in d.links]
+    ideal = build_controller(CONTROLLER_PARAMETERS.validate({}), d)
+    assert [l.mass for l in ideal.model.description.links] == [l.mass for l in d.links]
+    with pytest.raises(ValueError, match="no profile named 'nope'"):
+        build_board_cycle(BOARD_PARAMETERS.validate({'axis': 1, 'fidelity': 'nope'}), d)
+    with pytest.raises(ValueError, match="no profile named 'nope'"):
+        plant_options(PLANT_PARAMETERS.validate({'fidelity': 'nope'}), d)
+
+
+def test_the_graph_passes_the_profile_to_plant_boards_and_controller_and_nothing_by_default():
+    from umis_control.graph_spec import GraphOptions, graph_nodes
+    nodes = {n.name: n.params for n in graph_nodes(GraphOptions(fidelity='as_the_robot'))}
+    for name in ('plant', 'joint_boards', 'controller'):
+        assert nodes[name]['fidelity'] == 'as_the_robot', name
+    assert 'fidelity' not in nodes['trajectory']
+    ideal = graph_nodes(GraphOptions())
+    assert not any('fidelity' in n.params for n in ideal)      # the ideal graph's command lines

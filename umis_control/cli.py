@@ -282,6 +282,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help='a shipped description, config/NAME.yaml (umis, enp); one without the '
                         'seed-001 reference move (enp) gets the tracking demo of its named moves '
                         '(default: none, the --config file or the shipped UMIS one)')
+    p.add_argument('--fidelity', default=None, metavar='PROFILE',
+                   help='tables 10.x: the emulated robot\'s imperfections, a profile of the '
+                        'config\'s fidelity: section (default: as_the_robot if it has one)')
+    p.add_argument('--ideal', action='store_true',
+                   help='tables 10.x on the ideal emulator (no profile; as --fidelity \'\')')
     p.add_argument('--perturbation', type=_finite_float, default=10.0,
                    help='table 9.1: +-%% on link masses and inertias (default 10)')
     p.add_argument('--perturbation-seed', type=int, default=1, help='seed of the perturbation draw')
@@ -455,6 +460,15 @@ def cmd_demo_graph(args) -> int:
         return 0 if all(r['state'] == 'succeeded' for r in result['runs']) else 1
     if not 0 <= args.perturbation < 100:
         raise CliError(f'--perturbation: must be in [0, 100) %, got {args.perturbation}')
+    if args.ideal and args.fidelity:
+        raise CliError('--ideal and --fidelity: choose one (--ideal: no profile)')
+    fidelity = '' if args.ideal else args.fidelity
+    if fidelity:
+        from umis_sim.fidelity import profile
+        try:
+            profile(description, fidelity)
+        except ValueError as exc:
+            raise CliError(f'--fidelity {fidelity}: {exc}') from None
     progress = (lambda m: print(m, file=sys.stderr)) if args.json else print
     record_dir = ''
     if not args.no_record:
@@ -467,7 +481,7 @@ def cmd_demo_graph(args) -> int:
             raise CliError(f'--record-dir {record_dir}: holds {taken[0]}.mcap already (nothing was overwritten)')
     result = demo(args.config or '', args.perturbation, args.perturbation_seed, progress=progress,
                   record_dir=record_dir, domain=args.domain, network=args.network,
-                  log_dir=_log_dir(args, 'demo'))
+                  log_dir=_log_dir(args, 'demo'), fidelity=fidelity)
     if args.json:
         print(to_json(result))
     else:

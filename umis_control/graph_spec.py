@@ -55,6 +55,7 @@ class GraphOptions:
     first_goal_at: float = 0.5       # lockstep: sim s the stream waits at for the first goal
     domain: Optional[int] = None     # ROS domain (None: a free one, or UMIS_DOMAIN_ID)
     network: Optional[bool] = None   # discovery beyond localhost (None: UMIS_NETWORK)
+    fidelity: str = ''               # a profile of the description's fidelity: ('': the ideal emulator)
 
 
 
@@ -89,6 +90,9 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
     plant.update(o.extra_plant_params)
     boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, wait_for_controller=True,
                   **o.extra_board_params)
+    profile = {'fidelity': o.fidelity} if o.fidelity else {}    # each node takes its part of it
+    plant.update(profile)
+    boards.update(profile)
     nodes = []
     if o.record:
         recorder = dict(output=o.record, use_sim_time=True, **o.record_params)
@@ -110,7 +114,7 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
     nodes.append(NodeSpec('controller', 'umis_control.controller_node', 'controller',
                           dict(common, law=o.law, gains=o.gains, mode=o.mode,
                                friction_compensation=o.friction_compensation,
-                               payload_mass=float(o.payload_mass)), realtime_class=True))
+                               payload_mass=float(o.payload_mass), **profile), realtime_class=True))
     # not in the real-time class: the trajectory node's planning (a second of CPU) would push
     # the class past the kernel's 95% budget, which then suspends the whole loop; in real time
     # it streams REALTIME_LEAD_CYCLES ahead instead, so that a late turn costs nothing

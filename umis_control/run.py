@@ -206,18 +206,28 @@ def default_log_dir(command: str, env=None) -> str:
     return os.path.join(log_root(env), time.strftime(f'umis_{command}_%Y%m%d_%H%M%S') + f'_{os.getpid()}')
 
 
+def default_fidelity(description) -> str:
+    """The demo's emulated robot: the description's `as_the_robot` profile if it has one,
+    else the ideal emulator ('')."""
+    return 'as_the_robot' if any(n == 'as_the_robot' for n, _ in description.fidelity) else ''
+
+
 def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 1,
          env=None, progress=print, record_dir: str = '', domain=None, network=None,
-         log_dir: str = '') -> dict:
+         log_dir: str = '', fidelity: Optional[str] = None) -> dict:
     """The four runs, each recorded into ``record_dir`` (``''``: not recorded), each run's
-    logs in ``log_dir/<run>/`` (``''``: a temporary folder per run)."""
+    logs in ``log_dir/<run>/`` (``''``: a temporary folder per run). ``fidelity``: the
+    profile the two table-10 runs' robot has (None: :func:`default_fidelity`; '': the ideal
+    emulator); table 9.1's runs are the seed's simulation (no profile)."""
     if record_dir:
         os.makedirs(record_dir, exist_ok=True)
+    if fidelity is None:
+        fidelity = default_fidelity(load_description(config or None))
     base = GraphOptions(config=config, domain=domain, network=network)
     runs = {}
     plan = [
-        ('computed_torque', replace(base, law='computed_torque')),
-        ('independent_pid', replace(base, law='independent_pid')),
+        ('computed_torque', replace(base, law='computed_torque', fidelity=fidelity)),
+        ('independent_pid', replace(base, law='independent_pid', fidelity=fidelity)),
         ('table_9_1_response_time', replace(base, gains='response_time', friction=False,
                                             friction_compensation='none', ideal_sensing=True,
                                             perturbation_percent=perturbation,
@@ -242,8 +252,10 @@ def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 
         runs[label] = r
     return {'runs': runs, 'seed': SEED,
             'conditions': {
-                'tables_10': 'emulated robot: plant friction on, 17-bit encoders, 10-period '
-                             'velocity filter, Coulomb friction compensation (computed torque)',
+                'tables_10': (f'emulated robot, profile {fidelity} (config fidelity:)' if fidelity
+                              else 'the ideal emulator') + ': plant friction on, 17-bit encoders, '
+                             '10-period velocity filter, Coulomb friction compensation (computed torque)',
+                'fidelity': fidelity,
                 'table_9_1': f'seed simulation: masses and inertias perturbed +-{perturbation:g}% '
                              f'(seed {perturbation_seed}), no friction, ideal sensing'},
             'recording': recordings or None}

@@ -48,6 +48,9 @@ BOARD_PARAMETERS = ParameterSchema(
               'real torque constant over its nominal one)', low=0.5, high=1.5),
     Parameter('current_loop_bandwidth', 0.0, "the drive's current loop, first order (Hz; 0: "
               'the torque follows the command at once)', low=0.0),
+    Parameter('fidelity', '', "a profile of the description's fidelity: section (the emulated "
+              "robot's imperfections): this axis's drive, phase and encoder from it, over the "
+              "four parameters above ('': none)"),
     Parameter('reject_factor', 2.0, 'a command beyond reject_factor x the reducer peak torque '
               'is invalid', low=1.0),
     Parameter('periods_per_cycle', 5, 'servo periods per controller cycle', low=1),
@@ -90,12 +93,16 @@ def build_board_cycle(p, description) -> 'BoardCycle':
                         p.inject_delay_cycles if injected else 0, p.inject_seed,
                         p.inject_glitch_time, p.inject_glitch_counts if injected else 0,
                         p.inject_from)
+    drive = dict(phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing,
+                 counts_per_rev=p.encoder_counts_per_rev, torque_factor=p.torque_factor,
+                 current_loop_bandwidth=p.current_loop_bandwidth)
+    if p.fidelity:                    # the profile's part for this axis (umis_sim.fidelity)
+        from .fidelity import board_settings
+        drive = board_settings(description, p.fidelity, p.axis, p.periods_per_cycle)
+        drive['ideal_sensing'] = drive['ideal_sensing'] or p.ideal_sensing
     board = JointBoard(BoardConfig.for_joint(
         description.joints[p.axis - 1], reject_factor=p.reject_factor,
-        periods_per_cycle=p.periods_per_cycle, watchdog_timeout=p.watchdog_timeout,
-        phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing,
-        counts_per_rev=p.encoder_counts_per_rev, torque_factor=p.torque_factor,
-        current_loop_bandwidth=p.current_loop_bandwidth))
+        periods_per_cycle=p.periods_per_cycle, watchdog_timeout=p.watchdog_timeout, **drive))
     return BoardCycle(board, p.axis, lockstep=p.mode == 'lockstep',
                       command_latency=p.command_latency_cycles,
                       wait_for_controller=p.wait_for_controller,

@@ -9,7 +9,8 @@ options, each board's settings, the controller's description.
 
 - ``friction_factor``: the arm's friction (Coulomb and viscous) as a multiple of the
   description's, which is what the controller's Coulomb compensation knows (section 10.2:
-  the seed could not identify friction and compensated a catalogue figure);
+  the seed could not identify friction and compensated a catalogue figure); one number for
+  every axis or a list, one per axis;
 - ``model_error_percent``, ``model_error_seed``: the controller's masses and inertias off
   the arm's by a seeded draw in +-percent per link (the CAD model against the real arm: the
   seed's recommendations say CATIA left out the arm's cabling), the perturbation of the
@@ -27,8 +28,18 @@ options, each board's settings, the controller's description.
   description's); ``ideal_sensing``: the boards pass the true position and velocity (no
   quantisation, no ten-period velocity filter): the ablation's "sensing off";
 - ``pid_response_time``: s, the independent-PID baseline's triple pole (0: the
-  description's ``control.pid_response_time``); not an imperfection but the baseline's
-  tuning, which the seed does not give.
+  description's ``control.pid_response_time``), or with ``pid_position_gain`` its velocity
+  loop's (a critically damped double pole); not an imperfection but the baseline's tuning,
+  which the seed does not give;
+- ``pid_position_gain``: 1/s, the independent PID as a drive's axis loop: a position P loop
+  of this gain over a velocity PI loop, no velocity feed-forward (0: the PID of (7.18)).
+  The structure the robot's PID row of table 10.3 shows: every axis's maximum error is
+  0.15-0.18 s times its peak speed, whatever its inertia and friction (a following error).
+
+The nodes take a profile by name (their ``fidelity`` parameter: the plant its friction and
+payload, each board its own axis's drive, phase and encoder, the controller its model and
+PID), from the same description; :func:`board_settings` and :func:`plant_settings` are
+their parts.
 """
 from __future__ import annotations
 
@@ -42,12 +53,12 @@ from umis_control.model.description import RobotDescription
 from umis_control.model.perturbation import perturb_description
 
 __all__ = ['Imperfections', 'AppliedImperfections', 'profile', 'profile_names', 'apply',
-           'EFFECTS']
+           'EFFECTS', 'plant_settings', 'board_settings', 'controller_description']
 
 
 @dataclass(frozen=True)
 class Imperfections:
-    friction_factor: float = 1.0
+    friction_factor: object = 1.0      # a number, or a tuple of one per axis
     model_error_percent: float = 0.0
     model_error_seed: int = 0
     unmodelled_payload_mass: float = 0.0
@@ -59,18 +70,27 @@ class Imperfections:
     encoder_counts_per_rev: int = 0
     pid_response_time: float = 0.0
     ideal_sensing: bool = False
+    pid_position_gain: float = 0.0
 
     def __post_init__(self):
+        if isinstance(self.friction_factor, (list, tuple)):
+            object.__setattr__(self, 'friction_factor', tuple(self.friction_factor))
         checks = {
             'friction_factor': (0.0, 10.0), 'model_error_percent': (0.0, 99.0),
             'unmodelled_payload_mass': (0.0, 29.0),
             'torque_constant_error_percent': (0.0, 50.0),
-            'current_loop_bandwidth': (0.0, 1.0e6), 'pid_response_time': (0.0, 10.0)}
+            'current_loop_bandwidth': (0.0, 1.0e6), 'pid_response_time': (0.0, 10.0),
+            'pid_position_gain': (0.0, 100.0)}
         for name, (low, high) in checks.items():
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                    or not low <= v <= high:
-                raise ValueError(f'{name}: must be a number in {low:g}..{high:g}, got {v!r}')
+            for x in (v if isinstance(v, tuple) and name == 'friction_factor' else (v,)):
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) \
+                        or not low <= x <= high:
+                    raise ValueError(f'{name}: must be a number in {low:g}..{high:g}'
+                                     + (' or a list of them' if name == 'friction_factor' else '')
+                                     + f', got {v!r}')
+        if self.friction_factor == ():
+            raise ValueError('friction_factor: an empty list (one factor per axis, or a number)')
         if not isinstance(self.ideal_sensing, bool):
             raise ValueError(f'ideal_sensing: must be true or false, got {self.ideal_sensing!r}')
         for name in ('model_error_seed', 'board_phase_seed', 'torque_constant_seed',
@@ -102,6 +122,8 @@ EFFECTS = {
     'torque_constant': ('torque_constant_error_percent',),
     'current_loop': ('current_loop_bandwidth',),
     'sensing': ('encoder_counts_per_rev', 'ideal_sensing'),
+    # not an imperfection: the baseline's structure; off, the description's PID (7.18)
+    'pid_cascade': ('pid_position_gain', 'pid_response_time'),
 }
 _PERFECT = {'ideal_sensing': True}       # an effect "off" where the ideal is not the default
 
@@ -169,20 +191,55 @@ def torque_factors(imperfections: Imperfections, dof: int) -> list:
     return [float(1.0 + u / 100.0) for u in rng.uniform(-p, p, dof)]
 
 
+def friction_factors(imperfections: Imperfections, dof: int):
+    """The plant's friction_factor: the number, or a tuple of ``dof`` (a list of another
+    length raises ValueError naming it)."""
+    f = imperfections.friction_factor
+    if not isinstance(f, tuple):
+        return float(f)
+    if len(f) != dof:
+        raise ValueError(f'friction_factor: one factor per axis ({dof}), got {len(f)}: {list(f)}')
+    return tuple(float(x) for x in f)
+
+
+def plant_settings(description: RobotDescription, name: str) -> dict:
+    """The plant node's part of profile ``name``: PlantOptions fields (friction_factor,
+    payload_mass: the unmodelled payload, kg)."""
+    return apply(description, profile(description, name)).plant
+
+
+def board_settings(description: RobotDescription, name: str, axis: int,
+                   periods_per_cycle: int) -> dict:
+    """One board's part of profile ``name``: BoardConfig fields (torque_factor,
+    current_loop_bandwidth, counts_per_rev, phase_offset, ideal_sensing) for ``axis``."""
+    im = profile(description, name)
+    a = apply(description, im, periods_per_cycle)
+    return dict(a.boards[axis - 1], phase_offset=a.phase_offsets[axis - 1],
+                ideal_sensing=im.ideal_sensing)
+
+
+def controller_description(description: RobotDescription, name: str) -> RobotDescription:
+    """The controller node's part of profile ``name``: the arm as its model knows it (the
+    model error) with the PID baseline's settings."""
+    return apply(description, profile(description, name)).controller_description
+
+
 def apply(description: RobotDescription, imperfections: Imperfections,
           periods_per_cycle: int = 5) -> AppliedImperfections:
     """The plant's options, the boards' settings and the controller's description."""
     im = imperfections
     n = description.dof
     controller = perturb_description(description, im.model_error_percent, im.model_error_seed)
-    if im.pid_response_time > 0:
+    if im.pid_response_time > 0 or im.pid_position_gain > 0:
         controller = dataclasses.replace(controller, control=dataclasses.replace(
-            controller.control, pid_response_time=float(im.pid_response_time)))
+            controller.control, pid_response_time=float(im.pid_response_time
+                                                         or controller.control.pid_response_time),
+            pid_position_gain=float(im.pid_position_gain)))
     factors = torque_factors(im, n)
     boards = [{'torque_factor': factors[i], 'current_loop_bandwidth': float(im.current_loop_bandwidth),
                'counts_per_rev': int(im.encoder_counts_per_rev)} for i in range(n)]
     phases = board_phases(im, n, periods_per_cycle)
-    plant = {'friction_factor': float(im.friction_factor),
+    plant = {'friction_factor': friction_factors(im, n),
              'payload_mass': float(im.unmodelled_payload_mass)}
     return AppliedImperfections(plant, boards, phases, controller,
                                 {'torque_factors': factors, 'board_phases': phases})

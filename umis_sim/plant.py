@@ -44,7 +44,8 @@ class PlantOptions:
     friction: bool = True
     # the arm's friction as a multiple of the description's (which the controller's Coulomb
     # compensation uses): the catalogue's maximum starting torque is 2-3 x its typical figure
-    # (annex IV); the `as_the_robot` profile puts the arm at that maximum (umis_sim.fidelity)
+    # (annex IV); the `as_the_robot` profile puts the arm at that maximum (umis_sim.fidelity);
+    # a number, or a tuple of one per axis
     friction_factor: float = 1.0
     payload_mass: float = 0.0              # kg at the tool point
     perturbation_percent: float = 0.0      # random change of link masses and inertias, +-%
@@ -81,9 +82,14 @@ class Plant:
                              f'{description.payload.max_peak} kg (the arm\'s peak payload)')
         if options.time_step <= 0:
             raise ValueError('time_step: must be positive')
-        if not (np.isfinite(options.friction_factor) and options.friction_factor >= 0):
-            raise ValueError(f'friction_factor: must be a finite factor >= 0, got '
-                             f'{options.friction_factor!r}')
+        factor = options.friction_factor          # a number, or one per axis
+        try:
+            f = np.asarray(factor, dtype=float)
+        except (TypeError, ValueError):
+            f = np.array(np.nan)
+        if f.shape not in ((), (n,)) or not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise ValueError(f'friction_factor: must be a finite factor >= 0, or {n} of them, got '
+                             f'{factor!r}')
         self.description = perturb_description(description, options.perturbation_percent,
                                                options.perturbation_seed)
         q0 = (np.array(options.initial_positions, dtype=float) if options.initial_positions
@@ -99,8 +105,11 @@ class Plant:
         fr = np.array([[j.friction.coulomb_positive, j.friction.coulomb_negative,
                         j.friction.viscous_positive, j.friction.viscous_negative]
                        for j in self.description.joints])
-        self._friction = (fr * options.friction_factor if options.friction_factor != 1.0 else fr) \
-            if options.friction else np.zeros_like(fr)
+        if f.ndim == 1:
+            fr = fr * f[:, None]
+        elif factor != 1.0:
+            fr = fr * factor
+        self._friction = fr if options.friction else np.zeros_like(fr)
 
         if not description.loop_bodies and any(j.drive.rotor_inertia for j in description.joints):
             raise ValueError(f'{description.source}: joints.*.drive.rotor_inertia: the serial '

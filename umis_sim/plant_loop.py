@@ -48,6 +48,9 @@ PLANT_PARAMETERS = ParameterSchema(
     Parameter('friction_factor', 1.0, "the arm's friction as a multiple of the description's "
               "(the controller compensates the description's; annex IV: the catalogue's maximum "
               'starting torque is 2-3 x the typical)', low=0.0, high=10.0),
+    Parameter('fidelity', '', "a profile of the description's fidelity: section (the emulated "
+              "robot's imperfections): the arm's friction factors over friction_factor and its "
+              "unmodelled payload added to payload_mass ('': none)"),
     Parameter('periods_per_cycle', 5, 'servo periods (2 kHz) per controller cycle', low=1),
     Parameter('recorder_lag_cycles', 0, 'lockstep: cycle k waits until the recorder has received '
               'every periodic topic up to cycle k - lag (0: does not wait for it)', low=0),
@@ -63,11 +66,19 @@ PLANT_PARAMETERS = ParameterSchema(
 )
 
 
-def plant_options(p) -> PlantOptions:
-    """The plant's options from validated parameters (``[0.0]`` alone: the default state)."""
+def plant_options(p, description=None) -> PlantOptions:
+    """The plant's options from validated parameters (``[0.0]`` alone: the default state);
+    ``fidelity``: the profile of ``description`` (None: the ``config`` file's) gives the
+    friction factors and adds its unmodelled payload."""
+    friction_factor, payload = p.friction_factor, p.payload_mass
+    if p.fidelity:
+        from umis_control.model import load_description
+        from .fidelity import plant_settings
+        part = plant_settings(description or load_description(p.config or None), p.fidelity)
+        friction_factor, payload = part['friction_factor'], payload + part['payload_mass']
     return PlantOptions(
-        gravity=p.gravity, friction=p.friction, friction_factor=p.friction_factor,
-        payload_mass=p.payload_mass,
+        gravity=p.gravity, friction=p.friction, friction_factor=friction_factor,
+        payload_mass=payload,
         perturbation_percent=p.perturbation_percent, perturbation_seed=p.perturbation_seed,
         initial_positions=None if list(p.initial_positions) == [0.0] else tuple(p.initial_positions),
         initial_velocities=None if list(p.initial_velocities) == [0.0] else tuple(p.initial_velocities))

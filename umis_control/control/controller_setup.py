@@ -35,6 +35,9 @@ CONTROLLER_PARAMETERS = ParameterSchema(
     Parameter('max_data_age', 0.0, 'sim seconds; older board data stops a move (0: from the config)',
               low=0.0),
     Parameter('payload_mass', 0.0, 'kg at the tool point, known to the model (the law)', low=0.0),
+    Parameter('fidelity', '', "a profile of the description's fidelity: section (the emulated "
+              "robot's imperfections): the model's masses and inertias off the arm's and the PID "
+              "baseline's settings from it ('': the description as it is)"),
 )
 
 
@@ -52,6 +55,9 @@ def build_controller(p, description) -> Controller:
     from umis_control.model import gravity_torque, tool_pose
     from umis_control.model.payload import with_payload
     from umis_control.model.robot import RobotModel
+    if p.fidelity:                    # the controller's part of the profile (its model error)
+        from umis_sim.fidelity import controller_description
+        description = controller_description(description, p.fidelity)
     model = RobotModel.from_description(with_payload(description, p.payload_mass))
     period = 1.0 / description.control.rate
 

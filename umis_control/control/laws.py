@@ -6,7 +6,9 @@
   qdd = tau'. Friction compensation: none (the seed's simulation, §9.3), Coulomb (the
   robot, §10.2, eq. 5.18) or full (Coulomb and viscous, 5.19).
 * :class:`IndependentPID`: the baseline of §10.4.3, one PID per axis with no model, gains in
-  N*m per rad: the acceleration gains scaled by each axis's inertia M_ii at the start.
+  N*m per rad: the acceleration gains scaled by each axis's inertia M_ii at the start. With
+  ``control.pid_position_gain`` > 0 it is a drive's axis loop instead: a position P loop
+  (that gain, 1/s) over a velocity PI loop, no velocity feed-forward.
 
 Every law saturates its output to the axis torque limits (table XI.1). Anti-windup: the
 integral stops growing while the output is saturated in the error's direction, and is
@@ -19,7 +21,7 @@ import numpy as np
 from umis_control.model import DynamicsWorkspace, RobotModel, mass_matrix
 
 from .choices import FrictionCompensation, FrictionVelocity, choice_values, parse_choice
-from .gains import Gains, gains_from_settings, response_time_pid_gains
+from .gains import Gains, gains_from_settings, response_time_factor, response_time_pid_gains
 from .registry import LawOptions, register_law
 
 __all__ = ['FRICTION_COMPENSATIONS', 'ControlLaw', 'ComputedTorque', 'ComputedTorquePID',
@@ -148,11 +150,28 @@ class IndependentPID(ControlLaw):
     name = 'independent_pid'
 
     def __init__(self, model: RobotModel, gains: Gains, period: float, inertia,
-                 integral_limit=np.inf):
+                 integral_limit=np.inf, position_gain: float = 0.0, velocity_response_time: float = 0.0):
         super().__init__(model, gains, period, integral_limit)
         self.inertia = np.asarray(inertia, dtype=float).reshape(model.dof)
         if not np.all(self.inertia > 0):
             raise ValueError(f'independent PID: axis inertias must be > 0, got {list(self.inertia)}')
+        # the drive's cascade: velocity command position_gain * e (no feed-forward: the
+        # following error of a move is its velocity / position_gain), velocity PI loop with a
+        # critically damped double pole whose 5% response time is velocity_response_time
+        self.position_gain = float(position_gain)
+        if not (np.isfinite(self.position_gain) and self.position_gain >= 0):
+            raise ValueError(f'independent PID: position gain must be >= 0 1/s, got {position_gain!r}')
+        if self.position_gain > 0:
+            if not velocity_response_time > 0:
+                raise ValueError('independent PID: the cascade needs a velocity response time > 0 s, '
+                                 f'got {velocity_response_time!r}')
+            a = response_time_factor(2) / float(velocity_response_time)
+            self.velocity_kv, self.velocity_ki = 2.0 * a, a * a
+        self.velocity_integral = np.zeros(model.dof)        # int (position_gain e - qd) dt (rad)
+
+    def reset(self):
+        super().reset()
+        self.velocity_integral[:] = 0.0
 
     @classmethod
     def build(cls, model: RobotModel, options: LawOptions) -> 'IndependentPID':
@@ -162,14 +181,30 @@ class IndependentPID(ControlLaw):
         if options.q_start is None:
             raise ValueError('independent_pid: needs the start configuration (inertia M_ii)')
         inertia = np.diag(mass_matrix(model, options.q_start)).copy()
-        return cls(model, g, options.period, inertia, integral_limit=c.integral_limit * inertia)
+        return cls(model, g, options.period, inertia, integral_limit=c.integral_limit * inertia,
+                   position_gain=c.pid_position_gain, velocity_response_time=c.pid_response_time)
 
     def preload(self, holding_torque):
+        if self.position_gain > 0:
+            self.velocity_integral = np.asarray(holding_torque, dtype=float) / (self.velocity_ki * self.inertia)
+            return
         ki = self.gains.ki * self.inertia
         with np.errstate(invalid='ignore', divide='ignore'):
             self.integral = np.where(ki > 0, np.asarray(holding_torque) / ki, 0.0)
 
+    def _cascade_torque(self, q, qd, q_d) -> np.ndarray:
+        ev = self.position_gain * (q_d - q) - qd                  # the velocity loop's error
+        grow = ~(self.saturated & (np.sign(ev) == np.sign(self._last_raw)))    # anti-windup
+        vi = np.where(grow, self.velocity_integral + ev * self.period, self.velocity_integral)
+        # the drive's integrator carries the holding torque: clamped at the axis's torque
+        # limit (the PID variant's integral_limit, an acceleration, would not hold the wrist)
+        bound = self.limits / (self.velocity_ki * self.inertia)
+        self.velocity_integral = np.clip(vi, -bound, bound)
+        return self._saturate(self.inertia * (self.velocity_kv * ev + self.velocity_ki * self.velocity_integral))
+
     def torque(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        if self.position_gain > 0:
+            return self._cascade_torque(q, qd, q_d)
         g = self.gains
         e = q_d - q
         tau = self.inertia * (g.kp * e + g.kv * (qd_d - qd)) \

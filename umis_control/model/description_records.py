@@ -151,6 +151,9 @@ class ControlSettings:
     goal_time: float = 0.5                    # s after the end for the goal tolerance to be met
     tool_tolerance: float = 0.0               # m, tool deviation |p(q) - p(q_d)| during a move (0: none)
     hold_tolerance: tuple = ()                # rad per axis: a hold drifting further is reported
+    # 1/s: the independent PID as a drive's cascade (a position P loop of this gain over a
+    # velocity PI loop, no velocity feed-forward; umis_sim.fidelity); 0: the PID of (7.18)
+    pid_position_gain: float = 0.0
 
 
 @dataclass(frozen=True)
