@@ -255,7 +255,7 @@ fidelity:
     torque_constant_seed: 1
     current_loop_bandwidth: 1000.0 # Hz, the drives' current loop
     pid_position_gain: 5.9         # 1/s, the PID baseline as a drive's cascade: position P loop
-    pid_response_time: 0.1         # s, ... over a velocity PI loop of this response time
+    pid_response_time: 0.1         # s, ... over a velocity PI loop of this response time (assumptions)
 
 assumptions:
   joints.*.drive.encoder_counts_per_rev: >-
@@ -298,15 +298,21 @@ assumptions:
   joints.*.friction.viscous_negative: >-
     Same as viscous_positive.
   fidelity.as_the_robot.friction_factor: >-
-    The controller compensates the description's Coulomb friction (annex IV's maximum
-    starting torque / 3: the catalogue's typical figure); the arm's own friction is not known
-    (section 10.2) and the catalogue puts a unit anywhere between its typical figure (1/2 to
-    1/3 of the maximum) and the maximum. A factor 2 puts the arm at 2/3 of the catalogue's
-    maximum, inside that spread, so that the controller compensates half of it. It is the
-    one value chosen against table 10.3 (factors 2, 2.5 and 3 were tried: 3 puts the
-    computed-torque errors of axes 1-3 at 1.7-2x the robot's, 2 at 0.7-1.0x). The robot's
-    steady-state errors (table 10.1) all lag the move, as an under-compensated friction
-    makes them (held out: not used to choose it).
+    Per axis. Axes 1-3: the controller compensates the description's Coulomb friction (annex
+    IV's maximum starting torque / 3: the catalogue's typical figure); the arm's own friction
+    is not known (section 10.2) and the catalogue puts a unit anywhere between its typical
+    figure (1/2 to 1/3 of the maximum) and the maximum. A factor 2 puts the arm at 2/3 of the
+    catalogue's maximum, inside that spread, so that the controller compensates half of it
+    (factors 2, 2.5 and 3 were tried against table 10.3: 3 puts the computed-torque errors
+    of axes 1-3 at 1.7-2x the robot's, 2 at 0.7-1.2x). Wrist (axes 4-6): 1. Their
+    description value is not a catalogue figure but already the robot's own bound on the
+    friction its controller left uncompensated (joints.*.friction.coulomb_positive: 2% of
+    the continuous rating); doubling it again made the computed-torque wrist errors 2.5x
+    (axis 4) and 4.9x (axis 6) the robot's: axes 4 and 6 move together against the small
+    M-weighted stiffness of the wrist (theta_5 = 150 deg DH), and the robot's errors on them
+    have the same opposite signs (table 10.1: +0.0127, -0.0043). The robot's steady-state
+    errors (table 10.1) all lag the move, as an under-compensated friction makes them (held
+    out: not used to choose it).
   fidelity.as_the_robot.model_error_percent: >-
     The seed's own simulation perturbs the masses and inertias by a random percentage
     (section 9.2; its demo here: 10%); its recommendations say the CATIA model leaves out the
@@ -325,10 +331,27 @@ assumptions:
     The ELMO Piccolo's current loop is not described in the seed. Its electrical time
     constant (axis 3: L/R = 2.75 mH / 0.78 ohm = 3.5 ms) is closed by the drive's PI loop;
     1 kHz is assumed (a current loop must be well above the 400 Hz control loop).
+  fidelity.as_the_robot.pid_position_gain: >-
+    The seed gives no gains and no structure for its independent PID baseline (section
+    10.4.3: "un controle de type PID axial"), but its figures show the structure: on every
+    axis the maximum PID error of table 10.3 is 0.15-0.18 s times that axis's peak speed
+    on the reference move (peak speeds 0.033, 0.215, 0.153, 0.082, 0.069, 0.078 rad/s; e/v
+    = 0.181, 0.176, 0.177, 0.164, 0.147, 0.155 s), although the axes' inertias differ 800x
+    (M_ii 0.009 to 7 kg*m^2) and their friction 400x; and the error "stays constant for
+    three quarters of the move" (10.4.3). A plant effect would scale with each axis's
+    inertia or friction; a uniform lag proportional to speed is the following error of a
+    drive's axis loop: a position P loop over a velocity PI loop without velocity
+    feed-forward, whose following error is v / K_pos and whose velocity integrator takes
+    the friction (which is why the robot's PID tracks axis 1 better than its computed torque
+    does, 0.0060 against 0.0172 rad). K_pos = 1 / 0.17 s = 5.9 1/s: the median of the six
+    e/v, so this one value is fitted on the six PID figures of table 10.3 (it reaches them
+    with one number instead of six; the tool figures of table 10.4 are not used).
   fidelity.as_the_robot.pid_response_time: >-
-    The seed gives no gains for its PID baseline (section 10.4.3). The description's 0.2 s
-    triple pole makes it 2-10x stiffer than the robot's on axes 1-5 (table 10.3); 0.3 s is
-    chosen against table 10.3 (0.2, 0.3, 0.4, 0.5 s tried). A tuning, not an imperfection.
+    With the cascade: the velocity PI loop's response time (a critically damped double pole,
+    gains 2a, a^2 with a = 4.73 / Tr, scaled by M_ii). The seed's boards servo the motors at
+    2 kHz but the baseline runs in the 400 Hz loop here; 0.1 s was chosen: 0.05 s is
+    unstable on the wrist at 400 Hz with the ten-period velocity filter, 0.3 s lets friction
+    through (the PID's axis-1 and wrist errors 3-7x the robot's).
   joints.joint_5.limits.dh_offset: >-
     Table 2.2 is in mechanical zero convention: the reference move has theta_5 = 150 deg
     (DH), outside -89..89. A +90 deg offset on axis 5 puts it at +60 deg. Other axes: 0,

@@ -192,8 +192,8 @@ def test_demo_logs_go_to_a_printed_folder(tmp_path, monkeypatch, capsys):
     import umis_control.run as run
     seen = {}
 
-    def demo(config, perturbation, seed, progress, record_dir, domain, network, log_dir):
-        seen['log_dir'] = log_dir
+    def demo(config, perturbation, seed, progress, record_dir, domain, network, log_dir, fidelity):
+        seen['log_dir'], seen['fidelity'] = log_dir, fidelity
         raise run.GraphError('stopped here by the test')
 
     monkeypatch.setattr(run, 'demo', demo)
@@ -203,6 +203,14 @@ def test_demo_logs_go_to_a_printed_folder(tmp_path, monkeypatch, capsys):
     assert os.path.dirname(seen['log_dir']) == str(tmp_path / 'ros_log')
     assert os.path.basename(seen['log_dir']).startswith('umis_demo_')
     assert f'[umis] logs: {seen["log_dir"]}' in err
+    assert seen['fidelity'] is None               # run.demo's default: the as_the_robot profile
+    assert main(['demo', '--no-record', '--ideal']) == 4 and seen['fidelity'] == ''
+    assert main(['demo', '--no-record', '--fidelity', 'as_the_robot']) == 4
+    assert seen['fidelity'] == 'as_the_robot'
+    seen.clear()
+    assert main(['demo', '--no-record', '--fidelity', 'nope']) == 2 and not seen
+    assert "no profile named 'nope'" in capsys.readouterr()[1]
+    assert main(['demo', '--no-record', '--ideal', '--fidelity', 'as_the_robot']) == 2 and not seen
 
 
 def test_demo_gives_each_run_its_own_log_folder(tmp_path, monkeypatch):
@@ -218,6 +226,23 @@ def test_demo_gives_each_run_its_own_log_folder(tmp_path, monkeypatch):
     assert dirs == [str(tmp_path / label) for label in
                     ('computed_torque', 'independent_pid', 'table_9_1_response_time',
                      'table_9_1_hand_tuned')]
+
+
+def test_demo_runs_tables_10_on_the_profile_and_table_9_1_without(tmp_path, monkeypatch):
+    import umis_control.run as run
+    seen = {}
+
+    def run_move(options, move, env=None):
+        seen[options.law + ('' if options.friction else '_9_1')] = options.fidelity
+        return {'state': 'succeeded', 'reason': '', 'real_time_factor': 1.0, 'record': None}
+
+    monkeypatch.setattr(run, 'run_move', run_move)
+    out = run.demo(progress=lambda m: None)
+    assert seen == {'computed_torque': 'as_the_robot', 'independent_pid': 'as_the_robot',
+                    'computed_torque_9_1': ''}
+    assert out['conditions']['fidelity'] == 'as_the_robot'
+    run.demo(progress=lambda m: None, fidelity='')
+    assert seen['computed_torque'] == seen['independent_pid'] == ''
 
 
 def test_faults_work_dir_is_printed_and_bad_names_make_nothing(tmp_path, monkeypatch, capsys):
