@@ -124,6 +124,10 @@ def main(argv=None) -> int:
             o = prof[law]['max_tool_error'][k]
             row += [f"{ideal[law]['max_tool_error'][k]:.5f}", f'{o:.5f}', f'{s:.4f}', f'{o / s:.2f}']
         print('| ' + ' | '.join(row) + ' |')
+    row = ['angle (rad, the rotation between the frames)']       # not in the seed (Euler only)
+    for law in LAWS:
+        row += [f"{ideal[law]['max_rotation_error']:.5f}", f"{prof[law]['max_rotation_error']:.5f}", 'n/a', '']
+    print('| ' + ' | '.join(row) + ' |')
     j0, t0 = count_within(ideal)
     j1, t1 = count_within(prof)
     print(f'\nWithin a factor 2 of the seed: ideal {j0} of 12 joint and {t0} of 6 tool X/Y/Z '

@@ -136,13 +136,18 @@ def _print_tables(result: dict, label: str = ''):
         for i in range(len(t['initial'])):
             print(f"    {i + 1:4d} {t['initial'][i]:9.4f} {t['final_desired'][i]:9.4f} "
                   f"{t['variation'][i]:9.4f} {t['steady_state_error'][i]:12.6f} "
-                  f"{t['relative_error_percent'][i]:7.2f}")
-        print('  Table 10.2  steady-state tool error (Euler X-Y-Z rad, position m)')
-        print('    ' + '  '.join(f"{k} {v:+.5f}" for k, v in t['tool_steady_state_error'].items()))
+                  + (f"{t['relative_error_percent'][i]:7.2f}" if t['relative_error_percent'][i] == t['relative_error_percent'][i]
+                     else '    n/a'))
+        print('  Table 10.2  steady-state tool error (Euler X-Y-Z rad, position m; angle: the '
+              'rotation between the frames, rad)')
+        print('    ' + '  '.join(f"{k} {v:+.5f}" for k, v in t['tool_steady_state_error'].items())
+              + (f"  angle {t['rotation_steady_state_error']:.5f}" if 'rotation_steady_state_error' in t else ''))
         print('  Table 10.3  maximum joint tracking error (rad)')
         print('    ' + ' '.join(f'{v:9.5f}' for v in t['max_joint_error']))
-        print('  Table 10.4  maximum tool tracking error')
-        print('    ' + '  '.join(f"{k} {v:.5f}" for k, v in t['max_tool_error'].items()))
+        print('  Table 10.4  maximum tool tracking error (Euler X-Y-Z rad, position m; angle: the '
+              'rotation between the frames, rad)')
+        print('    ' + '  '.join(f"{k} {v:.5f}" for k, v in t['max_tool_error'].items())
+              + (f"  angle {t['max_rotation_error']:.5f}" if 'max_rotation_error' in t else ''))
         if 'true_deviation' in m:
             d = m['true_deviation']
             print(f"  True tool deviation (plant): max X {d['x']:.3e} m, 3-D {d['norm']:.3e} m")

@@ -261,6 +261,11 @@ def demo(config: str = '', perturbation: float = 10.0, perturbation_seed: int = 
             'recording': recordings or None}
 
 
+def _percent(value) -> str:
+    """A relative error in %, or n/a for a joint that does not move (no division by 0)."""
+    return f'{value:10.2f}' if value == value else f"{'n/a':>10s}"
+
+
 def print_demo(result: dict):
     runs, seed = result['runs'], result['seed']
     ct, pid = runs['computed_torque']['tables'], runs['independent_pid']['tables']
@@ -269,21 +274,25 @@ def print_demo(result: dict):
     print('Reference move (table 8.1): tool 20 cm along -X in 4 s, orientation kept')
     print(f"Conditions: {result['conditions']['tables_10']}\n")
     print('Table 10.1  steady-state joint error, computed torque (ours | seed)')
-    print('  axis  q0 (rad)  qf (rad)  dq (rad)   e_ss ours  e_ss seed   rel% ours  rel% seed')
+    print('  axis  q0 (rad)  qf (rad)  dq (rad)  e_ss ours (rad) e_ss seed (rad)  rel% ours  rel% seed')
     for i in axes:
         print(f"  {i + 1:4d} {ct['initial'][i]:9.4f} {ct['final_desired'][i]:9.4f} {ct['variation'][i]:9.4f}"
-              f"  {ct['steady_state_error'][i]:10.5f} {s1['steady_state_error'][i]:10.4f}"
-              f"  {ct['relative_error_percent'][i]:10.2f} {s1['relative_error_percent'][i]:10.2f}")
+              f"  {ct['steady_state_error'][i]:15.5f} {s1['steady_state_error'][i]:15.4f}"
+              f"  {_percent(ct['relative_error_percent'][i])} {_percent(s1['relative_error_percent'][i])}")
     print('\nTable 10.3  maximum joint tracking error (rad)')
-    print('  axis      CT ours   CT seed   PID ours  PID seed')
+    print('  axis   CT ours (rad) CT seed (rad) PID ours (rad) PID seed (rad)')
     for i in axes:
-        print(f"  {i + 1:4d}  {ct['max_joint_error'][i]:9.5f} {seed['table_10_3']['computed_torque'][i]:9.4f}"
-              f"  {pid['max_joint_error'][i]:9.5f} {seed['table_10_3']['independent_pid'][i]:9.4f}")
-    print('\nTable 10.4  maximum tool tracking error (Euler X-Y-Z rad, position m)')
-    print('  coord     CT ours   CT seed   PID ours  PID seed')
-    for k in ('phi', 'theta', 'psi', 'x', 'y', 'z'):
-        print(f"  {k:5s}  {ct['max_tool_error'][k]:9.5f} {seed['table_10_4']['computed_torque'][k]:9.4f}"
-              f"  {pid['max_tool_error'][k]:9.5f} {seed['table_10_4']['independent_pid'][k]:9.4f}")
+        print(f"  {i + 1:4d}  {ct['max_joint_error'][i]:13.5f} {seed['table_10_3']['computed_torque'][i]:13.4f}"
+              f"  {pid['max_joint_error'][i]:13.5f} {seed['table_10_3']['independent_pid'][i]:13.4f}")
+    print('\nTable 10.4  maximum tool tracking error (Euler X-Y-Z differences and the rotation angle '
+          'between the frames in rad, position in m)')
+    print('  coord          CT ours    CT seed   PID ours   PID seed')
+    for k, unit in (('phi', 'rad'), ('theta', 'rad'), ('psi', 'rad'), ('x', 'm'), ('y', 'm'), ('z', 'm')):
+        print(f"  {k + ' (' + unit + ')':12s} {ct['max_tool_error'][k]:9.5f} {seed['table_10_4']['computed_torque'][k]:10.4f}"
+              f" {pid['max_tool_error'][k]:10.5f} {seed['table_10_4']['independent_pid'][k]:10.4f}")
+    print(f"  {'angle (rad)':12s} {ct.get('max_rotation_error', float('nan')):9.5f} {'n/a':>10s}"
+          f" {pid.get('max_rotation_error', float('nan')):10.5f} {'n/a':>10s}"
+          '   (the seed gives Euler angles only)')
     tr = runs['table_9_1_response_time']['true_deviation']['x']
     hd = runs['table_9_1_hand_tuned']['true_deviation']['x']
     print(f"\nTable 9.1  maximum X deviation of the tool ({result['conditions']['table_9_1']})")

@@ -14,6 +14,7 @@ import numpy as np
 import yaml
 
 from umis_control.model import euler_xyz_from_rotation, tool_pose
+from umis_control.model.kinematics import rotation_error
 from umis_control.model.description import package_data_path
 
 __all__ = ['SEED', 'load_seed_results', 'seed_results_path', 'MoveTables', 'move_tables',
@@ -56,6 +57,11 @@ class MoveTables:
     tool_steady_state_error: dict       # desired - measured at the end (table 10.2)
     max_tool_error: dict                # max |desired - measured| during the move (table 10.4)
     samples: int
+    # the orientation error as one angle (rad): the rotation between the desired and measured
+    # tool frames, beside the seed's Euler X-Y-Z differences (near theta = -pi/2 phi and psi
+    # trade off: a small rotation can show as large, opposite phi and psi differences)
+    rotation_steady_state_error: float = float('nan')
+    max_rotation_error: float = float('nan')
 
     def as_dict(self) -> dict:
         out = {}
@@ -84,24 +90,28 @@ def move_tables(model, times, q_measured, error, ref_times, tool_desired,
         relative = np.where(np.abs(variation) > 1e-12, 100 * np.abs(e_ss) / np.abs(variation), np.nan)
     max_joint = np.max(np.abs(error[inside]), axis=0)
     ref = {int(round(t * 1e9)): T for t, T in zip(ref_times, tool_desired)}
-    tool_err = []
+    tool_err, angles = [], []
     for t, q in zip(times[inside], q_measured[inside]):
         T_d = ref.get(int(round(t * 1e9)))
         if T_d is None:
             continue
-        d = _tool_coordinates(T_d) - _tool_coordinates(tool_pose(model, q))
+        T_m = tool_pose(model, q)
+        d = _tool_coordinates(T_d) - _tool_coordinates(T_m)
         d[:3] = _wrap(d[:3])
         tool_err.append(d)
+        angles.append(rotation_error(T_d[:3, :3], T_m[:3, :3]))
     if not tool_err:
         raise ValueError('move tables: no reference tool pose matches a controller sample')
     tool_err = np.array(tool_err)
     T_end = tool_pose(model, desired_end)
-    d_end = _tool_coordinates(T_end) - _tool_coordinates(tool_pose(model, q_measured[-1]))
+    T_end_measured = tool_pose(model, q_measured[-1])
+    d_end = _tool_coordinates(T_end) - _tool_coordinates(T_end_measured)
     d_end[:3] = _wrap(d_end[:3])
     return MoveTables(initial, desired_end, variation, e_ss, relative, max_joint,
                       dict(zip(TOOL_COORDINATES, d_end.tolist())),
                       dict(zip(TOOL_COORDINATES, np.max(np.abs(tool_err), axis=0).tolist())),
-                      int(inside.sum()))
+                      int(inside.sum()),
+                      rotation_error(T_end[:3, :3], T_end_measured[:3, :3]), float(max(angles)))
 
 
 def max_x_deviation(model, times, q, ref_times, tool_desired, start_time, duration) -> dict:

@@ -29,7 +29,8 @@ FIGURE_COLUMNS = (['state', 'reason', 'max_x_deviation', 'max_deviation_norm']
                   + _joint_columns('steady_state_error') + _joint_columns('relative_error_percent')
                   + _joint_columns('max_joint_error')
                   + [f'tool_steady_state_error_{a}' for a in TOOL_AXES]
-                  + [f'max_tool_error_{a}' for a in TOOL_AXES])
+                  + [f'max_tool_error_{a}' for a in TOOL_AXES]
+                  + ['rotation_steady_state_error', 'max_rotation_error'])
 
 
 def _flatten(tables: dict, deviation: dict) -> dict:
@@ -40,6 +41,8 @@ def _flatten(tables: dict, deviation: dict) -> dict:
     for key in ('tool_steady_state_error', 'max_tool_error'):
         for a in TOOL_AXES:
             row[f'{key}_{a}'] = float(tables[key][a])
+    for key in ('rotation_steady_state_error', 'max_rotation_error'):
+        row[key] = float(tables.get(key, float('nan')))
     return row
 
 
