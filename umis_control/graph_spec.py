@@ -88,7 +88,6 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
                  required_publishers=[topics.EFFORT_COMMAND, topics.REFERENCE])
     if o.initial_positions is not None:
         plant['initial_positions'] = list(o.initial_positions)
-    plant.update(o.extra_plant_params)
     boards = dict(common, mode=o.mode, ideal_sensing=o.ideal_sensing, wait_for_controller=True,
                   **o.extra_board_params)
     profile = {'fidelity': o.fidelity} if o.fidelity else {}    # each node takes its part of it
@@ -105,6 +104,7 @@ def graph_nodes(o: GraphOptions, recorder_report: str = '') -> list:
         plant.update(required_subscriber_node='recorder',
                      required_subscriber_topics=recorded_topics(
                          _dof(o), not o.separate_boards and o.extra_board_params.get('bus', True)))
+    plant.update(o.extra_plant_params)     # last: the caller's parameters win
     if o.boards_with_plant and (o.separate_boards or not o.extra_board_params.get('bus', True)):
         raise ValueError('boards with the plant are on the bus: not with separate boards or bus:=false')
     if o.boards_with_plant:
