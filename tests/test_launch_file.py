@@ -88,3 +88,16 @@ def test_the_launch_file_and_umis_up_start_the_same_graph(launch_file):
 def test_an_unknown_move_fails_before_any_node(launch_file):
     with pytest.raises(KeyError, match='no move named'):
         _run(launch_file, move='nope')
+
+
+def test_the_callers_plant_parameters_win_and_boards_with_the_plant_are_one_process():
+    from umis_control.graph_spec import GraphOptions, graph_nodes
+    nodes = {s.name: s for s in graph_nodes(GraphOptions(record='/tmp/x.mcap',
+                                                         extra_plant_params={'recorder_lag_cycles': 7}))}
+    assert nodes['plant'].params['recorder_lag_cycles'] == 7
+    wired = {s.name: s for s in graph_nodes(GraphOptions(boards_with_plant=True, ideal_sensing=True))}
+    assert 'joint_boards' not in wired and wired['plant'].executable == 'plant_with_boards'
+    assert wired['plant'].module_args == ('--with-boards',)
+    assert wired['plant'].params['ideal_sensing'] is True and wired['plant'].params['wait_for_controller'] is True
+    with pytest.raises(ValueError, match='on the bus'):
+        graph_nodes(GraphOptions(boards_with_plant=True, separate_boards=True))
