@@ -5,7 +5,7 @@ graph computes comfortably faster than real time. The reference, timed in the sa
 interleaved with the real-time runs: the lockstep graph's real-time factor (how fast the same
 graph computes when nothing paces it).
 
-    .venv/bin/python bench/bench_realtime.py [--runs 10] [--record]
+    .venv/bin/python bench/bench_realtime.py [--runs 10] [--record] [--boards-with-plant]
 """
 import argparse
 import json
@@ -27,8 +27,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('--runs', type=int, default=10)
     ap.add_argument('--record', action='store_true', help='with the recorder (default: --no-record)')
+    ap.add_argument('--boards-with-plant', action='store_true',
+                    help="the boards in the plant's process (`umis up --boards-with-plant`)")
     a = ap.parse_args()
-    rec = [] if a.record else ['--no-record']
+    rec = ([] if a.record else ['--no-record']) + (['--boards-with-plant'] if a.boards_with_plant else [])
     realtime, lockstep = [], []
     for i in range(a.runs):
         r = umis_up('--realtime', *rec)
