@@ -18,11 +18,12 @@ from umis_control.control.cycle import ControllerCycle
 from umis_control.control.supervisor import Tolerances
 from umis_control.model.payload import with_payload
 from umis_control.model import RobotDescription, gravity_torque, tool_pose
+from umis_control.model.kinematics import tool_poses
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
 from umis_sim.board import BoardConfig, JointBoard
-from umis_sim.board_cycle import BoardCycle
-from umis_sim.lockstep import DriveCollector, integrate_cycle
+from umis_sim.board_core import BoardBank, BoardBankCycle
+from umis_sim.lockstep import integrate_cycle
 from umis_sim.plant import Plant, PlantOptions
 
 __all__ = ['ClosedLoopRun', 'run_closed_loop', 'make_boards']
@@ -81,10 +82,10 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
     try:
         boards = make_boards(description, n_per, ideal_sensing, phase_offsets,
                              board_settings=board_settings)
-        # the boards' side of the bus as the nodes run it (umis_sim.board_cycle): lockstep,
-        # latency 1, the controller always there
-        bus = [BoardCycle(b, i + 1, wait_for_controller=True) for i, b in enumerate(boards)]
-        collector = DriveCollector(model.dof, n_per)
+        # the boards' side of the bus as the nodes run it (umis_sim.board_cycle: lockstep,
+        # latency 1, the controller always there), all six in one compiled core
+        # (umis_sim.board_core, the scalar boards' numbers bit for bit)
+        bus = BoardBankCycle(BoardBank([b.config for b in boards]))
         s = plant.read()
         # the controller node's own cycle (umis_control.control.cycle), stepped in graph order
         core = ControllerCycle(
@@ -100,46 +101,42 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
         vel = np.tile(s.velocities, (n_per, 1))
         first = int(round(start_time / period))
         n_cycles = first + len(trajectory) + int(round(settle_after / period))
-        rec = {k: [] for k in ('t', 'qt', 'qm', 'qd', 'tau', 'pt', 'pd', 'trk', 'mode')}
-        events = []
+        dof = model.dof
+        times = np.empty(n_cycles)
+        q_true, q_measured = np.empty((n_cycles, dof)), np.empty((n_cycles, dof))
+        q_desired, effort = np.empty((n_cycles, dof)), np.empty((n_cycles, dof))
+        tracking = np.zeros(n_cycles, dtype=bool)
+        modes, events = [], []
+        axes = range(1, dof + 1)
         for k in range(n_cycles):
             t_ns = k * period_ns
             t = t_ns * 1e-9
-            pos_by_axis, vel_by_axis = pos.T.tolist(), vel.T.tolist()     # as the frame's slices
-            frames = [bc.frame(k, t, pos_by_axis[i], vel_by_axis[i]) for i, bc in enumerate(bus)]
-            reports = [report for report, _, _ in frames]
-            drives = [drive for _, drive, _ in frames]
-            q_m = np.array([r.position for r in reports])
+            q_m, v_m = bus.frame(k, t, pos, vel)
+            q_measured[k] = q_m
             i = k - first
             ref = None
             if 0 <= i < len(trajectory):
                 ref = ReferenceSample(t, trajectory.positions[i], trajectory.velocities[i],
                                       trajectory.accelerations[i], end_ns * 1e-9, 'move')
+                tracking[k] = True
             outs = core.take_reference(t_ns, ref)          # the stream covers t (4 ahead in the graph)
-            outs += core.take_reports(t_ns, [(a + 1, r.position, r.velocity) for a, r in enumerate(reports)])
+            outs += core.take_reports(t_ns, list(zip(axes, q_m.tolist(), v_m.tolist())))
             result = outs[-1].result
-            for j, bc in enumerate(bus):       # the command; it releases a waiting drive
-                released = bc.command(t, float(result.effort[j]))
-                if drives[j] is None:
-                    drives[j] = released
-            q_true = pos[-1].copy()
-            rec['t'].append(t)
-            rec['qt'].append(q_true)
-            rec['qm'].append(q_m)
-            rec['qd'].append(result.q_desired.copy())
-            rec['tau'].append(result.effort.copy())
-            rec['pt'].append(tool_pose(model, q_true)[:3, 3].copy())
-            rec['pd'].append(trajectory.tool_poses[i][:3, 3].copy() if ref is not None
-                             else tool_pose(model, result.q_desired)[:3, 3].copy())
-            rec['trk'].append(ref is not None)
-            rec['mode'].append(result.mode)
+            bus.command(t, result.effort)       # the command; it releases a waiting drive
+            times[k] = t
+            q_true[k] = pos[-1]
+            q_desired[k] = result.q_desired
+            effort[k] = result.effort
+            modes.append(result.mode)
             if result.event:
                 events.append((t, result.event))
-            for j, d in enumerate(drives):       # the plant's side, as the plant node runs it
-                collector.take(j + 1, k, d.brake, d.efforts)
-            pos, vel, _ = integrate_cycle(plant, *collector.inputs(k))
-        return ClosedLoopRun(np.array(rec['t']), np.array(rec['qt']), np.array(rec['qm']),
-                             np.array(rec['qd']), np.array(rec['tau']), np.array(rec['pt']),
-                             np.array(rec['pd']), np.array(rec['trk']), rec['mode'], events)
+            pos, vel, _ = integrate_cycle(plant, *bus.drive())   # as the plant node runs it
+        # the tool points, after the run (tool_poses: tool_pose of each row, bit for bit)
+        tool_true = tool_poses(model, q_true)[:, :3, 3].copy()
+        tool_desired = tool_poses(model, q_desired)[:, :3, 3].copy()
+        moving = np.flatnonzero(tracking)
+        tool_desired[moving] = [trajectory.tool_poses[k - first][:3, 3] for k in moving]
+        return ClosedLoopRun(times, q_true, q_measured, q_desired, effort, tool_true,
+                             tool_desired, tracking, modes, events)
     finally:
         plant.close()

@@ -229,16 +229,27 @@ class Plant:
         velocity_control, torque_control = pb.VELOCITY_CONTROL, pb.TORQUE_CONTROL
         pos, vel = np.empty((n, dof)), np.empty((n, dof))
         q, qd = self._q, self._qd
+        rows = efforts.tolist()                 # the drives' torques, converted once
+        target, force = self._target, self._force
+        opt = self.options
+        # the serial arm: the kernel called directly (the closed chain also sets its passive
+        # stops' motors in its _motor_targets)
+        direct = type(self)._motor_targets is Plant._motor_targets
+        limits = (self._has_brake, self._lower, self._upper, self._friction, opt.stop_stiffness,
+                  opt.stop_torque, opt.brake_torque, target, force)
         for p in range(n):
-            target, force = self._motor_targets(q, qd, brakes[p])
+            if direct:
+                motor_targets(q, qd, brakes[p], *limits)
+            else:
+                target, force = self._motor_targets(q, qd, brakes[p])
             set_motors(b, joints, velocity_control, targetVelocities=target.tolist(),
                        forces=force.tolist(), physicsClientId=c)
-            set_motors(b, joints, torque_control, forces=efforts[p].tolist(), physicsClientId=c)
+            set_motors(b, joints, torque_control, forces=rows[p], physicsClientId=c)
             step(physicsClientId=c)
             states = get_states(b, joints, physicsClientId=c)
             q, qd = pos[p], vel[p]
-            for j in range(dof):
-                q[j], qd[j] = states[j][0], states[j][1]
+            q[:] = [s[0] for s in states]
+            qd[:] = [s[1] for s in states]
         self.step_count += n
         self._q, self._qd = pos[-1].copy(), vel[-1].copy()
         self._efforts, self._brakes = efforts[-1].copy(), brakes[-1].copy()
