@@ -10,6 +10,9 @@ exercise the boards' other paths (ideal sensing, lagging boards, a drive with a 
 and a torque factor), and the ENP arm (its closed-chain plant). Each run's recorded arrays
 (times, q_true, q_measured, q_desired, effort, tool_true, tool_desired, tracking), its modes
 and events are hashed (sha256 of the raw bytes, or of their repr).
+tests/data/closed_loop_hashes.json holds those of this machine before the boards' compiled core
+(numpy, BLAS and pybullet builds may change the last bits elsewhere: regenerate them there from
+a commit known good, then change the code and --check).
 """
 import argparse
 import hashlib
