@@ -248,8 +248,11 @@ class Plant:
             step(physicsClientId=c)
             states = get_states(b, joints, physicsClientId=c)
             q, qd = pos[p], vel[p]
-            q[:] = [s[0] for s in states]
-            qd[:] = [s[1] for s in states]
+            j = 0
+            for s in states:                  # (position, velocity, reactions, torque)
+                q[j] = s[0]
+                qd[j] = s[1]
+                j += 1
         self.step_count += n
         self._q, self._qd = pos[-1].copy(), vel[-1].copy()
         self._efforts, self._brakes = efforts[-1].copy(), brakes[-1].copy()
