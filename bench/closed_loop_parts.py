@@ -10,7 +10,12 @@ it), the boards (umis_sim.board_core.BoardBankCycle frame and command), the cont
 Each part is printed in seconds and as a multiple of stepSimulation alone for the same number of
 servo periods, timed in the same run: the issue's budget is 2 for the whole loop, of which
 stepSimulation itself is 1. Medians over the runs (the run with the median total ratio).
+
+On a loaded machine the two runs (loop, then stepSimulation alone) see different loads; the
+last column is steadier: each part over the time of the loop's own stepSimulation calls (timed
+inside the loop, at the same moments; the wrappers add about 1 us per servo period to the loop).
 """
+import pybullet                                                # noqa: E402
 import argparse
 import os
 import statistics
@@ -36,7 +41,16 @@ PARTS = ((Plant, 'step_cycle', 'plant (step_cycle, stepSimulation included)'),
 
 
 def timed(spent):
-    originals = []
+    step = pybullet.stepSimulation
+
+    def step_timed(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return step(*a, **k)
+        finally:
+            spent['step'] = spent.get('step', 0.0) + time.perf_counter() - t0
+    pybullet.stepSimulation = step_timed
+    originals = [(pybullet, 'stepSimulation', step)]
     for owner, name, label in PARTS:
         f = getattr(owner, name)
         originals.append((owner, name, f))
@@ -74,18 +88,23 @@ def main():
                 setattr(owner, name, f)
         steps = int(round((run.times[-1] + 1.0 / d.control.rate) / options.time_step))
         results.append((total, step_simulation_once(d, options, steps), spent, steps))
-    results.sort(key=lambda r: r[0] / r[1])
+    results.sort(key=lambda r: r[0] / r[2]['step'])
     total, ref, spent, steps = results[len(results) // 2]
-    print(f'machine: {os.cpu_count()} cores; {args.runs} runs, the median one '
-          f'(total ratios {statistics.median([r[0] / r[1] for r in results]):.2f} median, '
-          f'{", ".join(f"{r[0] / r[1]:.2f}" for r in results)})')
-    print(f'{"part":46s} {"s":>7s} {"us/period":>10s} {"x stepSim":>10s}')
+    inner = spent['step']
+    to_alone = ', '.join(f'{r[0] / r[1]:.2f}' for r in results)
+    to_inner = ', '.join(f'{r[0] / r[2]["step"]:.2f}' for r in results)
+    print(f'machine: {os.cpu_count()} cores; {args.runs} runs, the median one (total ratios: to '
+          f'stepSimulation alone {to_alone}; to the loop\'s own stepSimulation {to_inner})')
+    print(f'{"part":46s} {"s":>7s} {"us/period":>10s} {"x stepSim":>10s} {"x in-loop":>10s}')
     rows = [(label, spent.get(label, 0.0)) for _, _, label in PARTS]
-    rows.append(('the rest (the loop body, records, tool points)', total - sum(v for _, v in rows)))
+    rows.insert(1, ('  of which stepSimulation', inner))
+    rows.append(('the rest (the loop body, records, tool points)',
+                 total - sum(v for label, v in rows if not label.startswith(' '))))
     rows.append(('total', total))
     for label, v in rows:
-        print(f'{label:46s} {v:7.3f} {v / steps * 1e6:10.1f} {v / ref:10.2f}')
-    print(f'{"stepSimulation alone (the reference)":46s} {ref:7.3f} {ref / steps * 1e6:10.1f} {1.0:10.2f}')
+        print(f'{label:46s} {v:7.3f} {v / steps * 1e6:10.1f} {v / ref:10.2f} {v / inner:10.2f}')
+    print(f'{"stepSimulation alone (the reference)":46s} {ref:7.3f} {ref / steps * 1e6:10.1f} '
+          f'{1.0:10.2f} {ref / inner:10.2f}')
 
 
 if __name__ == '__main__':
