@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from umis_sim.board import BoardConfig, BoardState, JointBoard
-from umis_sim.board_core import BankBoard, BoardBank, BoardBankCycle
+from umis_sim.board_core import BoardBank, BoardBankCycle
 from umis_sim.board_cycle import BoardCycle
 
 P = 5
@@ -65,7 +65,6 @@ def test_the_bank_is_the_scalar_boards_bit_for_bit(seed):
     rng = np.random.default_rng(seed)
     configs = random_configs(rng)
     boards = [JointBoard(c) for c in configs]
-    banked = [BankBoard(c) for c in configs]        # the board nodes' board: a bank of one
     bank = BoardBank(configs)
     n = len(configs)
     q = rng.uniform(-2, 2, n)
@@ -79,7 +78,6 @@ def test_the_bank_is_the_scalar_boards_bit_for_bit(seed):
             r = b.process_samples(pos[:, a].tolist(), vel[:, a].tolist())
             assert same(bank_pos[a], r.position) and same(bank_vel[a], r.velocity), (k, a)
             assert bank.report(a) == r
-            assert banked[a].process_samples(pos[:, a].tolist(), vel[:, a].tolist()) == r
         # the commands of this cycle: valid, silent (long enough to trip), not finite, too large
         values = rng.uniform(-1.5, 1.5, n) * np.array([c.effort_limit for c in configs])
         kind = rng.random(n)
@@ -92,33 +90,22 @@ def test_the_bank_is_the_scalar_boards_bit_for_bit(seed):
         for a, b in enumerate(boards):
             if sent[a]:
                 assert latched[a] == b.command(float(values[a]), t), (k, a)
-                assert banked[a].command(float(values[a]), t) == latched[a]
             else:
                 assert not latched[a]
         rejections += int((sent & ~np.isfinite(values)).sum())
         for a, b in enumerate(boards):                 # the operator's services, now and then
             if rng.random() < 0.004:
                 bank.inject_fault(a, f'{b.config.joint_name}: injected')
-                banked[a].inject_fault(f'{b.config.joint_name}: injected')
                 b.inject_fault(f'{b.config.joint_name}: injected')
             if rng.random() < 0.03:
-                assert bank.reset(a) == b.reset() == banked[a].reset()
+                assert bank.reset(a) == b.reset()
         efforts, brakes = bank.efforts_for_next_cycle(t)
         for a, b in enumerate(boards):
             out = b.efforts_for_next_cycle(t)
             assert same(efforts[:, a], out.efforts), (k, a)
             assert bool(brakes[a]) == out.brake[-1], (k, a)
-            assert (bank.period_brakes[:, a] == out.brake).all(), (k, a)
-            alone = banked[a].efforts_for_next_cycle(t)
-            assert same(alone.efforts, out.efforts) and alone.brake == out.brake, (k, a)
         trips += sum('watchdog' in b.fault_reason for b in boards)
         check_state(bank, boards)
-        for a, b in enumerate(boards):
-            x = banked[a]
-            assert (x.state, x.fault_reason, x.rejected_commands, x.last_rejection,
-                    x.stale_cycles) == (b.state, b.fault_reason, b.rejected_commands,
-                                        b.last_rejection, b.stale_cycles)
-            assert same(x.max_command_age, b.max_command_age)
     assert trips and rejections            # the paths were taken
 
 
@@ -167,15 +154,6 @@ def test_the_bank_cycle_is_six_board_cycles_of_the_in_process_loop(rng):
         if k > 300 and all(bc.board.state is BoardState.FAULT for bc in cycles):
             break
     assert pending_seen and any('watchdog' in bc.board.fault_reason for bc in cycles)
-
-
-def test_a_banked_board_rejects_what_the_scalar_one_rejects():
-    config = random_configs(np.random.default_rng(3), 1)[0]
-    for value in (np.float32(1.0), '1.0', None, 10 * config.reject_above, -math.inf):
-        b, x = JointBoard(config), BankBoard(config)
-        assert b.command(value, 0.0) is x.command(value, 0.0) is False
-        assert b.last_rejection == x.last_rejection and b.rejected_commands == x.rejected_commands
-    assert BankBoard(config).command(1, 0.0) and BankBoard(config).quantise(0.3) == b.quantise(0.3)
 
 
 def test_the_bank_refuses_boards_of_different_cycles_and_bad_frames():

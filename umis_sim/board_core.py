@@ -23,9 +23,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .board import VELOCITY_WINDOW, BoardConfig, BoardReport, BoardState, CycleOutput
+from .board import VELOCITY_WINDOW, BoardConfig, BoardReport, BoardState
 
-__all__ = ['BoardBank', 'BoardBankCycle', 'BankBoard']
+__all__ = ['BoardBank', 'BoardBankCycle']
 
 _OPTS = dict(cache=True, nogil=True, fastmath=False, error_model='numpy')
 
@@ -87,10 +87,10 @@ def bank_process(positions, true_velocities, F, I, X, S, H):
 
 
 @njit(**_OPTS)
-def bank_efforts(cycle_start, F, I, X, S, efforts, brakes):
+def bank_efforts(cycle_start, F, I, X, S, efforts):
     """JointBoard.efforts_for_next_cycle of the axes flagged S[:, WHICH]: their columns of
-    ``efforts`` (periods, axes) filled (the drive's torques) and of ``brakes`` (periods, axes)
-    (engaged per period), S[:, BRAKE_END] the brake of the last period, X[:, TRIPPED_AT] the instant the watchdog tripped (NaN: it did not).
+    ``efforts`` (periods, axes) filled (the drive's torques), S[:, BRAKE_END] the brake of the
+    last period, X[:, TRIPPED_AT] the instant the watchdog tripped (NaN: it did not).
     Returns TRIPPED if one did."""
     n = efforts.shape[0]
     out = 0
@@ -113,7 +113,6 @@ def bank_efforts(cycle_start, F, I, X, S, efforts, brakes):
             X[a, LAST_EFFORT] = e
             for p in range(n):
                 efforts[p, a] = e
-                brakes[p, a] = False
             brake = False
         else:
             brake = False
@@ -130,7 +129,6 @@ def bank_efforts(cycle_start, F, I, X, S, efforts, brakes):
                 else:
                     efforts[p, a] = 0.0
                     brake = I[a, BRAKE] != 0
-                brakes[p, a] = brake
             X[a, PREVIOUS] = X[a, COMMAND] if S[a, HAS_COMMAND] else 0.0
             X[a, LAST_EFFORT] = efforts[n - 1, a]
         S[a, BRAKE_END] = brake
@@ -175,7 +173,7 @@ def bank_command(values, time, F, X, S):
 
 
 @njit(**_OPTS)
-def bank_frame_cycle(positions, true_velocities, t, required_stamp, F, I, X, S, H, efforts, brakes):
+def bank_frame_cycle(positions, true_velocities, t, required_stamp, F, I, X, S, H, efforts):
     """BoardCycle.frame of every board (lockstep, latency 1, the controller there): check the
     samples (BAD_FRAME: nothing done), report; a board not in fault whose command answering
     ``required_stamp`` has not come waits for it (S[:, PENDING]); the others drive now."""
@@ -192,7 +190,7 @@ def bank_frame_cycle(positions, true_velocities, t, required_stamp, F, I, X, S, 
         S[a, WHICH] = not waits
         if waits:
             out |= STILL_PENDING
-    return out | bank_efforts(t, F, I, X, S, efforts, brakes)
+    return out | bank_efforts(t, F, I, X, S, efforts)
 
 
 @njit(**_OPTS)
@@ -214,11 +212,11 @@ def bank_command_cycle(values, stamp, cycle_time, required_stamp, F, I, X, S, ef
         S[a, WHICH] = S[a, PENDING] and release
         if S[a, WHICH]:
             S[a, PENDING] = 0
-    out |= bank_efforts(cycle_time, F, I, X, S, efforts, brakes)
+    out |= bank_efforts(cycle_time, F, I, X, S, efforts)
     for a in range(values.shape[0]):
         if S[a, PENDING]:
             out |= STILL_PENDING
-        for p in range(brakes.shape[0]):          # the plant's input: the drive's last brake
+        for p in range(brakes.shape[0]):
             brakes[p, a] = S[a, BRAKE_END] != 0
     return out
 
@@ -264,7 +262,6 @@ class BoardBank:
         self.rejected_commands = [0] * n
         self.last_rejection = [''] * n
         self.efforts = np.zeros((P, n))          # the last drive's torques, the bank's own
-        self.period_brakes = np.zeros((P, n), dtype=bool)     # ... and brakes, per period
         self._warm_up()
 
     def _warm_up(self):
@@ -273,10 +270,9 @@ class BoardBank:
         X, S, H, E = self.X.copy(), self.S.copy(), self.H.copy(), np.zeros((P, n))
         zeros = np.zeros((P, n))
         bank_process(zeros, zeros, F, I, X, S, H)
-        B = np.zeros((P, n), dtype=np.bool_)
-        bank_efforts(0.0, F, I, X, S, E, B)
+        bank_efforts(0.0, F, I, X, S, E)
         bank_command(np.zeros(n), 0.0, F, X, S)
-        bank_frame_cycle(zeros, zeros, 0.0, 0.0, F, I, X, S, H, E, B)
+        bank_frame_cycle(zeros, zeros, 0.0, 0.0, F, I, X, S, H, E)
         bank_command_cycle(np.zeros(n), 0.0, 0.0, 0.0, F, I, X, S, E, np.zeros((P, n), dtype=np.bool_))
 
     # --- what the scalar board exposes, per axis (0-based index) ----------------------------
@@ -364,8 +360,7 @@ class BoardBank:
         (default all): (efforts (periods, axes), brake of each board's last period); the bank's
         own arrays (the columns of the other boards are left as they were)."""
         self._which(which)
-        if bank_efforts(cycle_start, self.F, self.I, self.X, self.S, self.efforts,
-                        self.period_brakes) & TRIPPED:
+        if bank_efforts(cycle_start, self.F, self.I, self.X, self.S, self.efforts) & TRIPPED:
             self._name_trips()
         return self.efforts, self.brakes
 
@@ -412,7 +407,7 @@ class BoardBankCycle:
         b = self.bank
         required = max(0.0, t - self.cycle_period)
         flags = bank_frame_cycle(positions, velocities, t, required, b.F, b.I, b.X, b.S, b.H,
-                                 b.efforts, b.period_brakes)
+                                 b.efforts)
         if flags & BAD_FRAME:
             raise ValueError(f'frame {cycle}: a sample is not finite or beyond 1000 rad, '
                              '10000 rad/s')
@@ -448,63 +443,3 @@ class BoardBankCycle:
                                f'{(np.flatnonzero(self.bank.S[:, PENDING]) + 1).tolist()} still '
                                'wait for their command')
         return self.bank.efforts, self._brakes
-
-
-class BankBoard:
-    """One board with :class:`umis_sim.board.JointBoard`'s interface, computed by a bank of one
-    (the compiled core): what the board nodes' :class:`umis_sim.board_cycle.BoardCycle` steps.
-    The same numbers as JointBoard, bit for bit (``tests/test_board_core.py``)."""
-
-    def __init__(self, config: BoardConfig):
-        self.config = config
-        self._bank = BoardBank([config])
-        self._positions = np.zeros((config.periods_per_cycle, 1))
-        self._velocities = np.zeros((config.periods_per_cycle, 1))
-
-    state = property(lambda self: self._bank.state(0))
-    fault_reason = property(lambda self: self._bank.fault_reason[0])
-    rejected_commands = property(lambda self: self._bank.rejected_commands[0])
-    last_rejection = property(lambda self: self._bank.last_rejection[0])
-    stale_cycles = property(lambda self: self._bank.stale_cycles(0))
-    max_command_age = property(lambda self: self._bank.max_command_age(0))
-
-    @property
-    def silence_cause(self) -> str:
-        return self._bank.silence_cause[0]
-
-    @silence_cause.setter
-    def silence_cause(self, cause: str):
-        self._bank.silence_cause[0] = cause
-
-    def quantise(self, position: float) -> float:
-        res = self.config.resolution
-        return round(position / res) * res
-
-    def process_samples(self, positions, true_velocities) -> BoardReport:
-        n = self.config.periods_per_cycle
-        if len(positions) != n or len(true_velocities) != n:
-            raise ValueError(f'{self.config.joint_name}: expected {n} samples')
-        self._positions[:, 0] = positions
-        self._velocities[:, 0] = true_velocities
-        self._bank.process_samples(self._positions, self._velocities)
-        return self._bank.report(0)
-
-    def command(self, effort, time: float) -> bool:
-        if not isinstance(effort, (int, float)):
-            self.reject(f'{self.config.joint_name}: command {effort!r} is not a finite number')
-            return False
-        return bool(self._bank.command((float(effort),), time)[0])
-
-    def reject(self, reason: str):
-        self._bank.reject(0, reason)
-
-    def inject_fault(self, reason: str):
-        self._bank.inject_fault(0, reason)
-
-    def reset(self) -> bool:
-        return self._bank.reset(0)
-
-    def efforts_for_next_cycle(self, cycle_start: float) -> CycleOutput:
-        efforts, _ = self._bank.efforts_for_next_cycle(cycle_start)
-        return CycleOutput(tuple(efforts[:, 0].tolist()),
-                           tuple(self._bank.period_brakes[:, 0].tolist()))

@@ -23,7 +23,6 @@ from typing import List, Optional
 from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
 
 from .board import BoardConfig, BoardReport, BoardState, JointBoard
-from .board_core import BankBoard
 from .injection import FaultyLink, LinkFaults
 
 __all__ = ['BoardCycle', 'Drive', 'CONTROLLER_GONE', 'BOARD_PARAMETERS', 'BOARDS_PROCESS_PARAMETERS',
@@ -91,8 +90,7 @@ def build_board_cycle(p, description) -> 'BoardCycle':
                         p.inject_delay_cycles if injected else 0, p.inject_seed,
                         p.inject_glitch_time, p.inject_glitch_counts if injected else 0,
                         p.inject_from)
-    # the compiled core (umis_sim.board_core), JointBoard's numbers bit for bit
-    board = BankBoard(BoardConfig.for_joint(
+    board = JointBoard(BoardConfig.for_joint(
         description.joints[p.axis - 1], reject_factor=p.reject_factor,
         periods_per_cycle=p.periods_per_cycle, watchdog_timeout=p.watchdog_timeout,
         phase_offset=p.phase_offset, ideal_sensing=p.ideal_sensing,
@@ -121,9 +119,6 @@ class Drive:
 
 
 class BoardCycle:
-    """``board``: a :class:`JointBoard` or what has its interface (the nodes: a
-    :class:`umis_sim.board_core.BankBoard`)."""
-
     def __init__(self, board: JointBoard, axis: int, *, lockstep: bool = True,
                  command_latency: int = 1, wait_for_controller: bool = False,
                  link: Optional[FaultyLink] = None):
