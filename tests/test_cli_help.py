@@ -44,7 +44,7 @@ def _block_of(blocks: dict, action) -> str:
         if key is not None and key in names:
             return block[len('  ' + invocation):].strip()
         if key is None:
-            metavar = action.metavar or action.dest
+            metavar = getattr(action, 'usage_metavar', None) or action.metavar or action.dest
             metavar = ' '.join(metavar) if isinstance(metavar, tuple) else metavar
             if invocation == metavar:
                 return block[len('  ' + invocation):].strip()

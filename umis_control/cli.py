@@ -70,9 +70,19 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
     """Every option's help states its default (unless it says it already, or the option is a
     flag) and, when a metavar hides them, its choices; ``{moves}`` lists the shipped moves."""
 
+    # A positional's names in usage and help: ``action.usage_metavar`` (a tuple: argparse < 3.13
+    # fails with a TypeError naming a missing positional whose metavar is a tuple, so the
+    # errors name its dest)
+    def _metavar_formatter(self, action, default_metavar):
+        names = getattr(action, 'usage_metavar', None)
+        if names:
+            return lambda size: names
+        return super()._metavar_formatter(action, default_metavar)
+
     def _format_action_invocation(self, action):
-        if not action.option_strings and isinstance(action.metavar, tuple):
-            return ' '.join(action.metavar)    # argparse < 3.13 cannot list a tuple metavar
+        names = getattr(action, 'usage_metavar', None)
+        if not action.option_strings and names:
+            return ' '.join(names)
         return super()._format_action_invocation(action)
 
     def _get_help_string(self, action):
@@ -152,6 +162,8 @@ def cmd_ik(args) -> int:
 def cmd_urdf(args) -> int:
     model = load_model(args.config)
     if args.output == '-':
+        if args.json:
+            raise CliError("--json and -o -: the URDF itself goes to stdout; give one of them")
         sys.stdout.write(urdf_string(model.description, args.payload))
         return 0
     if os.path.exists(args.output) and not args.force:
@@ -220,9 +232,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_fk)
 
     p = sub.add_parser('ik', help='every inverse-kinematics solution of a tool pose')
-    p.add_argument('pose', nargs=6, type=_finite_float, metavar=('X', 'Y', 'Z', 'PHI', 'THETA', 'PSI'),
+    p.add_argument('pose', nargs=6, type=_finite_float,
                    help='position (m) and Euler X-Y-Z angles (rad); exit 3 if no solution is '
-                        'inside the joint limits (they are listed all the same)')
+                        'inside the joint limits (they are listed all the same)'
+                   ).usage_metavar = ('X', 'Y', 'Z', 'PHI', 'THETA', 'PSI')
     p.add_argument('--degrees', action='store_true', help='angles in degrees')
     _add_common(p)
     p.set_defaults(func=cmd_ik)
@@ -337,10 +350,23 @@ def _log_dir(args, command: str, option: str = 'log_dir') -> str:
     return path
 
 
+def _check_domain(args):
+    from umis_msgs_py.isolation import MAX_DOMAIN
+    if args.domain is not None and not 0 <= args.domain <= MAX_DOMAIN:     # before any log folder
+        raise CliError(f'--domain {args.domain}: must be in 0..{MAX_DOMAIN}')
+
+
+def _check_seed(args):
+    if not 0 <= args.perturbation_seed < 2**63:       # a ROS integer parameter of the plant
+        raise CliError(f'--perturbation-seed {args.perturbation_seed}: must be in 0..2^63-1')
+
+
 def cmd_up(args) -> int:
     from .launcher import GraphOptions
     from .run import print_up, run_move, to_json
     _check_config(args)
+    _check_domain(args)
+    _check_seed(args)
     from .model import load_description
     try:
         load_description(args.config).move(args.move)
@@ -353,6 +379,11 @@ def cmd_up(args) -> int:
             raise ValueError('payload_mass: must be >= 0 kg')
     except ValueError as exc:
         raise CliError(f'--payload/--unknown-payload: {exc}') from None
+    from .model.perturbation import perturb_description
+    try:                                   # the plant's own check, before any process starts
+        perturb_description(load_description(args.config), args.perturbation, args.perturbation_seed)
+    except ValueError as exc:
+        raise CliError(f'--perturbation: {exc}') from None
     options = GraphOptions(config=args.config or '', law=args.law, gains=args.gains,
                            friction_compensation=args.friction_compensation,
                            mode='realtime' if args.realtime else 'lockstep',
@@ -396,6 +427,9 @@ def cmd_faults(args) -> int:
     from .run import to_json
     _check_config(args)
     if args.list:
+        if args.json:
+            print(json.dumps([{'name': c.name, 'what': c.what, 'promised': c.expected} for c in CATALOGUE]))
+            return 0
         for c in CATALOGUE:
             print(f'{c.name:22s} {c.what}\n{"":22s}   promised: {c.expected}')
         return 0
@@ -435,6 +469,8 @@ def cmd_demo_graph(args) -> int:
     from .run import demo, demo_moves, print_demo, print_demo_moves, to_json
     _robot_config(args)
     _check_config(args)
+    _check_domain(args)
+    _check_seed(args)
     from .model import load_description
     description = load_description(args.config)
     if not any(m.name == 'reference' for m in description.moves):     # no seed-001 tables
@@ -444,6 +480,8 @@ def cmd_demo_graph(args) -> int:
             import os
             from .run import default_record_dir
             record_dir = args.record_dir or default_record_dir(f'demo_{description.name}')
+            if os.path.exists(record_dir) and not os.path.isdir(record_dir):
+                raise CliError(f'--record-dir {record_dir}: not a folder (nothing was written)')
             if os.path.isdir(record_dir) and any(n.endswith('.mcap') for n in os.listdir(record_dir)):
                 raise CliError(f'--record-dir {record_dir}: holds recordings already (nothing was overwritten)')
         result = demo_moves(args.config, progress=progress, record_dir=record_dir,
@@ -461,6 +499,8 @@ def cmd_demo_graph(args) -> int:
         import os
         from .run import default_record_dir
         record_dir = args.record_dir or default_record_dir('demo')
+        if os.path.exists(record_dir) and not os.path.isdir(record_dir):
+            raise CliError(f'--record-dir {record_dir}: not a folder (nothing was written)')
         taken = [n for n in ('computed_torque', 'independent_pid', 'table_9_1_response_time',
                              'table_9_1_hand_tuned') if os.path.exists(os.path.join(record_dir, n + '.mcap'))]
         if taken:
@@ -480,7 +520,11 @@ def main(argv=None) -> int:
     from umis_msgs_py.isolation import IsolationError
     from .launcher import GraphError
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:          # named by the subcommand, quoted when blank or unprintable ('', ' 2')
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        sub.choices[args.command].error('unrecognized arguments: ' + ' '.join(
+            a if a.isprintable() and a.strip() == a and a else repr(a) for a in extra))
     try:
         return args.func(args)
     except CliError as exc:

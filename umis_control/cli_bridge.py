@@ -61,4 +61,9 @@ def cmd_bridge(args) -> int:
             raise CliError(str(exc)) from None
         params['topics'] = list(args.topics)
     from umis_sim import bridge_node
+    from umis_sim.foxglove_bridge import BRIDGE_PARAMETERS
+    try:
+        BRIDGE_PARAMETERS.validate(params)      # before the node starts
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     return bridge_node.main(args=['umis-bridge'] + _ros_args(params))

@@ -5,6 +5,8 @@ import sys
 
 __all__ = ['add_parser']
 
+MAX_BUFFER_MB = 512
+
 
 def cmd_console(args) -> int:
     from .cli import CliError
@@ -18,6 +20,12 @@ def cmd_console(args) -> int:
             raise CliError(f'--{name}: expected a number > 0, got {getattr(args, name)}')
     if args.window > args.buffer:
         raise CliError(f'--window {args.window:g} s: longer than --buffer {args.buffer:g} s')
+    from .console.core import row_width
+    description = load_description(args.config)
+    megabytes = args.buffer * description.control.rate * row_width(description.dof) * 8 / 1e6
+    if megabytes > MAX_BUFFER_MB:            # the scope's buffer is allocated whole at start
+        raise CliError(f'--buffer {args.buffer:g} s: {megabytes:.3g} MB of memory, more than '
+                       f'{MAX_BUFFER_MB} MB')
     if args.max_points < 10:
         raise CliError(f'--max-points: expected at least 10, got {args.max_points}')
     settings = ConsoleSettings(port=args.port, config=args.config or '', window=args.window,

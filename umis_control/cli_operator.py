@@ -169,6 +169,11 @@ def build_request(args) -> dict:
     if args.name is not None:
         request['move'] = args.name
     elif args.joints is not None:
+        from .model import load_description
+        dof = load_description(args.config).dof
+        if len(args.joints) != dof:          # the trajectory node would refuse it: before joining
+            raise _error(f'--joints: expected {dof} values (one per joint), got {len(args.joints)}',
+                         EXIT_BAD_INPUT)
         request['joints'] = list(args.joints)
     elif args.pose is not None:
         request['pose'] = list(args.pose)

@@ -63,6 +63,8 @@ def cmd_record(args) -> int:
         params['exclude'] = args.exclude
     if args.report:
         params['report'] = args.report
+    from umis_sim.recording_session import RECORDER_PARAMETERS
+    RECORDER_PARAMETERS.validate({k: v for k, v in params.items() if k != 'use_sim_time'})   # exit 2
     return recorder_node.main(args=['umis-record'] + _ros_args(params))
 
 
@@ -100,6 +102,8 @@ def cmd_replay(args) -> int:
         params['start'] = args.start
     if args.end is not None:
         params['end'] = args.end
+    from umis_sim.replay import REPLAY_PARAMETERS
+    REPLAY_PARAMETERS.validate(params)          # ParameterError (exit 2) before the node starts
     return replay_node.main(args=['umis-replay'] + _ros_args(params))
 
 
@@ -182,12 +186,16 @@ def cmd_analyze(args) -> int:
     plots = {}
     if args.plots:
         from .analysis.plots import write_plots
-        for res, label in zip(results, labels):
-            run, model = res['_run'], res['_model']
-            move = next((m for m in run.moves), None)
-            d = args.plots if len(results) == 1 else os.path.join(args.plots, label)
+        folders = [args.plots] if len(results) == 1 else [os.path.join(args.plots, x) for x in labels]
+        if len(set(map(os.path.abspath, folders))) != len(folders):
+            raise RecordingError(f'--plots: the runs\' figures would share {folders[0]} (labels '
+                                 f'{", ".join(map(repr, labels))}); give --labels A B')
+        for d in folders:                  # every folder checked before any figure is written
             if os.path.isdir(d) and any(n.endswith('.png') for n in os.listdir(d)) and not args.overwrite_plots:
                 raise RecordingError(f'--plots {d}: holds PNG files already (add --overwrite-plots)')
+        for res, label, d in zip(results, labels, folders):
+            run, model = res['_run'], res['_model']
+            move = next((m for m in run.moves), None)
             plots[label] = write_plots(model, run, d, move, label)
     public = [{k: v for k, v in r.items() if not k.startswith('_')} for r in results]
     if args.json:

@@ -15,6 +15,10 @@ def cmd_sweep(args) -> int:
     output = args.output or f'{spec["name"]}.csv'
     if args.dry_run:
         runs = expand_runs(spec)
+        if args.json:
+            print(json.dumps({'runs': len(runs), 'mode': spec['mode'] if not args.graph else 'graph',
+                              'first': runs[0]}))
+            return 0
         print(f'{len(runs)} runs ({spec["mode"] if not args.graph else "graph"}); first: '
               f'{json.dumps(runs[0])}')
         return 0

@@ -83,8 +83,10 @@ def load_description(path=None) -> RobotDescription:
             searched = ', '.join(str(root / 'config') for root in _share_candidates())
             raise DescriptionError(str(path), '<file>', 'the shipped description is not '
                                    f'installed (searched {searched}); give --config FILE')
+    if str(path) == '':            # Path('') is '.': the message would name the folder
+        raise DescriptionError("''", '<file>', 'an empty path; give a robot description file')
     path = Path(path)
-    source = str(path)
+    source = str(path) if str(path).strip() == str(path) else repr(str(path))   # ' ' seen
     try:
         data = load_yaml_file(path, 'robot description')
     except YamlFileError as exc:

@@ -32,8 +32,8 @@ _FOOTER = struct.Struct('<BQQQI')               # opcode, length, summary start,
 
 def check_mcap_magic(path: str) -> int:
     """The file's size in bytes; ReaderError if it is missing or does not start as MCAP."""
-    if not os.path.exists(path):
-        raise ReaderError(f'{path}: no such file')
+    if not os.path.exists(path):          # a blank name quoted, to be seen ('', ' ')
+        raise ReaderError(f'{path if str(path).strip() == str(path) != "" else repr(str(path))}: no such file')
     if os.path.isdir(path):
         raise ReaderError(f'{path}: is a directory; give the .mcap file')
     try:
