@@ -840,3 +840,46 @@ def test_the_invariants_catch_what_a_node_would_refuse():
     assert _ros_arg_problems(['--ros-args', '-p', 'output:="*"', '-p', 'rate:=2.0']) == []
     assert _ros_arg_problems(['-p', 'output:=*'])            # an alias: not YAML
     assert _ros_arg_problems(['-p', 'rate:=.nan'])
+
+
+def test_replay_window_of_1e308_s_is_no_overflow(tmp_path, monkeypatch):
+    from test_bag import _write
+    import rclpy
+    _write(tmp_path / 'b.mcap', n=30)
+
+    def init(*a, **kw):
+        raise WouldStart('a ROS node')
+    monkeypatch.setattr(rclpy, 'init', init)
+    code, _, err = _call(['replay', str(tmp_path / 'b.mcap'), '--start', '1e308'])
+    assert code == 2 and 'start 1e+308 s is after the end of the recording' in err
+    with pytest.raises(WouldStart):                  # the whole recording: the node would start
+        _call(['replay', str(tmp_path / 'b.mcap'), '--end', '1e308'])
+
+
+@pytest.mark.parametrize('argv, named', [
+    (['up', '--perturbation', '500'], '--perturbation: perturbation percent: must be in [0, 100)'),
+    (['up', '--perturbation-seed', '-1'], '--perturbation-seed -1: must be in 0..2^63-1'),
+    (['demo', '--perturbation-seed', str(2**70)], f'--perturbation-seed {2**70}: must be in'),
+    (['up', '--domain', '999'], '--domain 999: must be in 0..232'),
+    (['demo', '--domain', '-1'], '--domain -1: must be in 0..232'),
+    (['record', '-o', 'r.mcap', '--split-size', '-5'], 'parameter split_size_mb: must be >= 0.0'),
+    (['record', '-o', 'r.mcap', '--topics', 'no_slash'], "'no_slash' is not an absolute topic name"),
+    (['replay', 'b.mcap', '--delay', '-1'], 'parameter delay: must be >= 0.0'),
+    (['bridge', '--topic-wait', 'nan'], '--topic-wait nan: must be >= 0 s'),
+    (['console', '--buffer', '1e6', '--window', '5'], '--buffer 1e+06 s: '),
+])
+def test_what_a_node_would_refuse_is_refused_before_anything_starts(argv, named, tmp_path, monkeypatch):
+    from test_bag import _write
+    _write(tmp_path / 'b.mcap', n=30)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'logs'))
+    import rclpy
+    import umis_control.run
+
+    def start(*a, **kw):
+        raise AssertionError('started')
+    monkeypatch.setattr(rclpy, 'init', start)
+    monkeypatch.setattr(umis_control.run, 'started_graph', start)
+    code, _, err = _call(argv)
+    assert code == 2 and named in err, err
+    assert sorted(os.listdir(tmp_path)) == ['b.mcap']           # no log folder, no recording

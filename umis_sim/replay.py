@@ -126,8 +126,12 @@ def plan_replay(recording: Recording, topics=(), start: float = None, end: float
         chosen = [i for i in chosen if i.topic != CLOCK]
     if not chosen:
         raise RecordingError(f'{recording.path}: nothing to replay')
-    t0 = recording.start_ns + int(round((start or 0.0) * 1e9))
-    t1 = recording.end_ns if end is None else recording.start_ns + int(round(end * 1e9))
+    span = recording.end_ns - recording.start_ns
+
+    def offset(s):        # ns from the first message; past either end by 1 ns at most (1e308 s)
+        return int(round(max(-span - 1, min(span + 1, s * 1e9))))
+    t0 = recording.start_ns + offset(start or 0.0)
+    t1 = recording.end_ns if end is None else recording.start_ns + offset(end)
     if start is not None and t0 > recording.end_ns:
         raise RecordingError(f'window: start {start} s is after the end of the recording '
                              f'({recording.duration:.3f} s)')
