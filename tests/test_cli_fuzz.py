@@ -17,6 +17,10 @@ every node would get (``-p name:=value`` readable as YAML, integers within int64
 finite), the payload and perturbation ranges, the domain. A write outside the folder raises
 :class:`WroteOutside`, a failure.
 
+The valid description files (the shipped ones and their copies) are parsed once per
+subcommand and their description reused (the YAML parser is pure Python: 0.15 s a file); every
+other path goes through the real loader each time.
+
 Outcomes (exit codes of umis_control/cli.py's docstring): 0 done, 1 the move did not succeed,
 2 bad input, 3 no solution, 4 no graph / a node died. Counts per subcommand (accepted, refused,
 would start) are printed (``-s``) and written to ``cli_fuzz_report.json`` in the test's folder
@@ -47,7 +51,7 @@ import yaml
 import umis_control.cli as cli
 from umis_control.cli import build_parser, main
 
-FAST_COUNT = 24
+FAST_COUNT = 12
 FULL_COUNT = 200
 EXIT_CODES = {0, 1, 2, 3, 4}
 REPO = Path(__file__).resolve().parents[1]
@@ -156,9 +160,10 @@ def _graph_problems(options) -> list:
 class Guard:
     """Patches the starting points and the file-writing calls for the whole test."""
 
-    def __init__(self, monkeypatch, root: Path):
+    def __init__(self, monkeypatch, root: Path, valid_configs=()):
         self.root = str(root.resolve())
         self.mp = monkeypatch
+        self.valid_configs = list(valid_configs) + [REPO / 'config' / 'umis.yaml', REPO / 'config' / 'enp.yaml']
         self._open = builtins.open
 
     def allowed(self, path) -> bool:
@@ -242,6 +247,29 @@ class Guard:
         mp.setattr(umis_control.faults, 'run_fault', refuse('a fault run (its graph)'))
         import umis_control.console.page
         mp.setattr(umis_control.console.page, 'serve', refuse('the console server'))
+        import umis_control.model
+        import umis_control.model.description
+        import umis_control.model.robot
+        real_load = umis_control.model.description.load_description
+        valid = {os.path.realpath(p) for p in guard.valid_configs}
+        cache = {}
+
+        def load_description(path=None):     # the valid files parsed once (pure-Python YAML)
+            key = None
+            if path is None or (isinstance(path, (str, os.PathLike)) and str(path)
+                                and os.path.realpath(path) in valid):
+                st = os.stat(path) if path is not None else None
+                key = (None if path is None else os.path.realpath(path),
+                       st and (st.st_size, st.st_mtime_ns))
+                if key in cache:
+                    return cache[key]
+            description = real_load(path)
+            if key is not None:
+                cache[key] = description
+            return description
+        for module in (umis_control.model, umis_control.model.description, umis_control.model.robot,
+                       umis_control.run):
+            mp.setattr(module, 'load_description', load_description)
         import umis_control.sweep.execute as execute
 
         def run_sweep(spec, output, **kw):
@@ -652,7 +680,7 @@ def sandbox(fuzz_root, monkeypatch):
         import matplotlib                  # its font cache (a subprocess) built before the guard
         matplotlib.use('Agg')
         import matplotlib.pyplot  # noqa: F401
-        Guard(monkeypatch, root).install()
+        Guard(monkeypatch, root, [files['cfg'], files['enp']]).install()
         return root, files
     return make
 

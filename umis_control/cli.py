@@ -364,24 +364,24 @@ def _check_seed(args):
 def cmd_up(args) -> int:
     from .launcher import GraphOptions
     from .run import print_up, run_move, to_json
-    _check_config(args)
+    from .model import load_description
+    description = load_description(args.config)    # bad config: fails here, before any process starts
     _check_domain(args)
     _check_seed(args)
-    from .model import load_description
     try:
-        load_description(args.config).move(args.move)
+        description.move(args.move)
     except KeyError as exc:
         raise CliError(str(exc).strip('"')) from None
     from .model.payload import with_payload
     try:                                   # a bad payload fails here, before any process starts
-        with_payload(load_description(args.config), args.payload + args.unknown_payload)
+        with_payload(description, args.payload + args.unknown_payload)
         if args.payload < 0 or args.unknown_payload < 0:
             raise ValueError('payload_mass: must be >= 0 kg')
     except ValueError as exc:
         raise CliError(f'--payload/--unknown-payload: {exc}') from None
     from .model.perturbation import perturb_description
     try:                                   # the plant's own check, before any process starts
-        perturb_description(load_description(args.config), args.perturbation, args.perturbation_seed)
+        perturb_description(description, args.perturbation, args.perturbation_seed)
     except ValueError as exc:
         raise CliError(f'--perturbation: {exc}') from None
     options = GraphOptions(config=args.config or '', law=args.law, gains=args.gains,
