@@ -729,8 +729,8 @@ def test_hostile_argument_lists(command, sandbox, fuzz_root):
 @pytest.mark.cli_fuzz_full
 @pytest.mark.parametrize('command', COMMANDS)
 def test_hostile_argument_lists_full(command, sandbox, fuzz_root, request):
-    if 'cli_fuzz_full' not in (request.config.option.markexpr or ''):
-        pytest.skip('the full count: pytest -m cli_fuzz_full')
+    if 'cli_fuzz_full' not in (request.config.option.markexpr or '') and not os.environ.get('UMIS_FUZZ_FULL'):
+        pytest.skip('the full count: pytest -m cli_fuzz_full (or UMIS_FUZZ_FULL=1, as CI runs it)')
     counts = _fuzz(command, FULL_COUNT, sandbox, fuzz_root)
     assert counts['lists'] >= 200
 
