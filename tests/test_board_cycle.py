@@ -218,23 +218,56 @@ def test_a_command_from_the_future_or_not_finite_is_refused():
     assert bc.command(0.0, 1.0).cycle == 0                               # the real one releases it
 
 
-def test_a_second_publisher_of_commands_refuses_them_all_and_the_watchdog_brakes():
+def test_untrusted_commands_are_all_refused_and_the_unbraked_axis_holds_its_torque_until_reset():
     bc = _cycle()
     _frame(bc, 0)
     bc.command(0.0, 5.0)
     _frame(bc, 1)
     _frame(bc, 2)
     assert bc.pending                                     # waits for the answer to report 1
-    reason, drive = bc.command_sources(2, ['/umis/controller', '/rogue'])
-    assert '2 publishers of effort commands (/umis/controller, /rogue)' in reason
+    reason = '/umis/effort_command: 2 publishers (/umis/controller, /rogue): ...'
+    drive = bc.distrust_commands(reason)
     assert drive is not None and drive.cycle == 2         # the waiting cycle goes out: no deadlock
-    assert bc.command_sources(2, ['/umis/controller', '/rogue']) == ('', None)   # said once
-    assert bc.command(T, 50.0) is None and 'only the controller may command' in bc.rejections[-1]
-    for k in range(3, 9):                                 # no wait, no command: the watchdog trips
+    assert drive.efforts == (5.0,) * 5 and not drive.brake     # the torque it was driving
+    assert bc.board.state is BoardState.FAULT and '/rogue' in bc.board.fault_reason
+    assert 'holding 5 N*m until reset' in bc.board.fault_reason
+    assert bc.command(2 * T, 50.0) is None and '/rogue' in bc.rejections[-1]
+    for k in range(3, 400):                               # no wait, no watchdog trip: it holds
         report, drive, _ = _frame(bc, k)
-        assert drive is not None
-    assert bc.board.state is BoardState.FAULT and '2 publishers' in bc.board.fault_reason
-    assert dict(bc.diagnostic_values())['untrusted'].startswith('2 publishers')
-    reason, _ = bc.command_sources(1)
-    assert 'taken again' in reason and not bc.untrusted
-    assert bc.reset()[0]                                  # the operator's reset, then it drives
+        assert drive is not None and drive.efforts == (5.0,) * 5 and not drive.brake
+    assert dict(bc.diagnostic_values())['untrusted'] == reason
+    assert dict(bc.diagnostic_values())['hold'] == '5 N*m'
+    assert not bc.reset()[0] and '/rogue' in bc.reset()[1]     # not while still untrusted
+    bc.trust_again(commands=True)
+    assert _frame(bc, 400)[1].efforts == (5.0,) * 5       # trusted again: still holds ...
+    assert bc.reset()[0] and bc.hold is None              # ... until the operator's reset
+    _frame(bc, 401)
+    bc.command(401 * T, 7.0)
+    assert bc.board.state is BoardState.ENABLED
+
+
+def test_a_braked_axis_brakes_on_untrusted_commands():
+    board = JointBoard(BoardConfig(joint_name='joint_2', effort_limit=100.0, reject_above=200.0,
+                                   counts_per_rev=131072, has_brake=True))
+    bc = BoardCycle(board, 2, wait_for_controller=True)
+    _frame(bc, 0)
+    bc.command(0.0, 30.0)
+    _frame(bc, 1)
+    _frame(bc, 2)
+    drive = bc.distrust_commands('rogue')
+    assert drive.brake and drive.efforts == (0.0,) * 5 and 'braked until reset' in board.fault_reason
+
+
+def test_untrusted_frames_take_no_sample_and_answer_each_frame_with_the_hold():
+    bc = _cycle()
+    _frame(bc, 0)
+    bc.command(0.0, 4.0)
+    _frame(bc, 1)
+    bc.command(T, 4.0)
+    bc.distrust_frames('/umis/plant/encoder_frame: 2 publishers (/umis/plant, /rogue): ...')
+    for k in (2, 3, 10_000, 3):                           # the plant's and a rogue's cycle numbers
+        report, drive, again = bc.frame(k, k * T, [9.0] * 5, [0.0] * 5)
+        assert report is None and drive.cycle == k and drive.efforts == (4.0,) * 5
+    bc.trust_again(commands=False)
+    report, drive, _ = bc.frame(50, 50 * T, [0.2] * 5, [0.0] * 5)    # any cycle starts again
+    assert report is not None and drive.efforts == (4.0,) * 5

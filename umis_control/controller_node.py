@@ -27,6 +27,7 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare_schema
 from umis_msgs_py.runner import log, spin_node
+from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
 
 _LEVEL = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
 
@@ -54,13 +55,23 @@ class ControllerNode(Node):
         self.pub_tool = self.create_publisher(PoseStamped, topics.CONTROLLER_TOOL_POSE, topics.OBSERVED_QOS)
         self.pub_status = self.create_publisher(DiagnosticArray, topics.CONTROLLER_STATUS, topics.STATUS_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
-        self.board_names = {f'umis/joint_board_{a}': a for a in range(1, self.dof + 1)}
+        # each input's publishers against the graph's (umis_msgs_py.trust); board faults come
+        # from each board's own status topic, never from /diagnostics (anyone may publish there)
+        checked = [(topics.BOARDS_STATE, 'board reports'), (topics.REFERENCE, 'reference samples')]
         for axis in range(1, self.dof + 1):
+            checked += [(topics.board_state_topic(axis), 'board reports'),
+                        (topics.board_status_topic(axis), 'board statuses')]
             self.create_subscription(JointState, topics.board_state_topic(axis),
                                      lambda m, a=axis: self.on_report(a, m), topics.CONTROL_QOS)
+            self.create_subscription(DiagnosticArray, topics.board_status_topic(axis),
+                                     lambda m, a=axis: self.on_board_status(a, m), topics.STATUS_QOS)
+        self.trust = {t: PublisherCheck(t, expected_publishers(t, self.dof), what) for t, what in checked}
+        self.board_faults = {}          # axis -> the board's own fault (its status topic)
+        self.trust_faults = {}          # axis -> why its data is refused (untrusted publishers)
+        self.reference_dropped_ns = -1  # the newest instant of a refused reference message
+        self.reference_stop_noted = False
         self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
         self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.REFERENCE_QOS)
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, topics.DIAGNOSTICS_QOS)
         # the goal id of each move, from the trajectory node's acceptance (its start instant)
         self.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self.on_trajectory_status,
                                  topics.STATUS_QOS)
@@ -72,20 +83,27 @@ class ControllerNode(Node):
 
     # --- inputs: messages to core calls ------------------------------------------------
     def on_report(self, axis: int, msg: JointState):
+        if self._refused(topics.board_state_topic(axis)):
+            # the bus carries the reports (this topic is not in use): dropping is enough
+            return None if self.count_publishers(topics.BOARDS_STATE) > 0 else self._hold(msg)
         if len(msg.position) != 1 or len(msg.velocity) != 1:
             return self._warn(f'joint_board_{axis}/state: expected one position and one velocity, '
                               f'got {len(msg.position)}, {len(msg.velocity)}')
         t = topics.stamp_to_ns(msg.header.stamp)
         if not self._answered(t):
+            self._cover_refused_reference(t)
             self.publish(self.core.take_reports(t, [(axis, msg.position[0], msg.velocity[0])]))
 
     def on_bus_report(self, msg: JointState):
         """All boards' reports in one frame (joint_boards/state), in the description's order."""
+        if self._refused(topics.BOARDS_STATE):
+            return self._hold(msg)
         if list(msg.name) != self.joint_names or len(msg.position) != self.dof or len(msg.velocity) != self.dof:
             return self._warn(f'joint_boards/state: expected positions and velocities of '
                               f'{self.joint_names}; got {list(msg.name)}')
         t = topics.stamp_to_ns(msg.header.stamp)
         if not self._answered(t):
+            self._cover_refused_reference(t)
             self.publish(self.core.take_reports(t, [(axis, q, qd) for axis, (q, qd)
                                                     in enumerate(zip(msg.position, msg.velocity), start=1)]))
 
@@ -96,8 +114,65 @@ class ControllerNode(Node):
             self.pub_cmd.publish(self.cmd)
         return t <= self.core.last_cycle_ns
 
+    # --- trust: each input topic's publishers (umis_msgs_py.trust) ------------------------
+    def _refused(self, topic: str, force: bool = False) -> str:
+        """Why ``topic``'s data is refused now ('' if trusted): its publisher count per message,
+        the full list when the count changed; a change is logged and marks the board data bad
+        (a move stops, the arm holds where it was measured)."""
+        check = self.trust[topic]
+        note = check.update(self.count_publishers(topic), lambda: [
+            node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)], force)
+        if note is not None:
+            log(self.get_logger(), 'error' if check.refused else 'warn', note)
+            arr = DiagnosticArray()        # at once, on /diagnostics: the rogue and the topic named
+            topics.set_stamp(arr.header.stamp, max(self.core.last_cycle_ns, 0))
+            arr.status = [DiagnosticStatus(level=DiagnosticStatus.ERROR if check.refused else DiagnosticStatus.WARN,
+                                           name='umis/controller', hardware_id='control_pc', message=note,
+                                           values=[KeyValue(key='untrusted', value=check.refused)])]
+            self.pub_diag.publish(arr)
+            if check.refused and topic == topics.REFERENCE:
+                self.reference_stop_noted = False       # the first refused instant stops a move
+            reports = [t for t in self.trust if t != topics.REFERENCE and self.trust[t].refused]
+            self.trust_faults = {a: self.trust[reports[0]].refused for a in range(1, self.dof + 1)} \
+                if reports else {}
+            for axis in range(1, self.dof + 1):
+                self._set_fault(axis)
+        return check.refused
+
+    def _set_fault(self, axis: int):
+        self.core.set_board_fault(axis, self.trust_faults.get(axis) or self.board_faults.get(axis))
+
+    def _hold(self, msg: JointState):
+        """Reports refused: each report is answered with the last command (the torque that held
+        the arm), so the boards go on driving it and lockstep time goes on. A forged stamp
+        ahead of the boards' report is refused by them; the real report is answered again."""
+        t = topics.stamp_to_ns(msg.header.stamp)
+        if t > self.core.last_cycle_ns and self.cmd.effort:
+            topics.set_stamp(self.cmd.header.stamp, t)
+            self.pub_cmd.publish(self.cmd)
+
+    def _cover_refused_reference(self, t: int):
+        """Instant ``t`` whose reference message was refused (untrusted stream) is covered
+        without a sample: the first such instant aborts a move there (the arm holds where it
+        was measured), the next ones are "no move"; once the stream is trusted again, the
+        instants whose messages were dropped are covered the same way (no wait for them)."""
+        ref = self.trust[topics.REFERENCE]
+        core = self.core
+        if not (ref.refused or t <= self.reference_dropped_ns) or t in core.references \
+                or t in core.refused_references or t in core.idle_instants:
+            return
+        if not self.reference_stop_noted:
+            self.reference_stop_noted = True
+            self.publish(core.refuse_reference(t, ref.refused or 'reference stream refused'))
+        else:
+            self.publish(core.take_reference(t, None))
+
     def on_reference(self, msg: JointTrajectory):
         t = topics.stamp_to_ns(msg.header.stamp)
+        if self._refused(topics.REFERENCE):
+            if t <= self.core.last_cycle_ns + 1_000_000_000:    # a stamp within the stream's lead
+                self.reference_dropped_ns = max(self.reference_dropped_ns, t)
+            return
         if not msg.points:                     # "no move at t": the stream covers t
             return self.publish(self.core.take_reference(t, None))
         try:
@@ -117,12 +192,15 @@ class ControllerNode(Node):
         return ReferenceSample(t * 1e-9, np.array(p.positions), np.array(p.velocities),
                                np.array(p.accelerations), end_ns * 1e-9, str(start))
 
-    def on_diagnostics(self, msg: DiagnosticArray):
+    def on_board_status(self, axis: int, msg: DiagnosticArray):
+        """A board's own status (its topic, its publisher checked): its fault or its clearance."""
+        if self._refused(topics.board_status_topic(axis)):
+            return
         for st in msg.status:
-            axis = self.board_names.get(st.name)
-            if axis is not None:
-                self.core.set_board_fault(axis, (st.message or 'fault')
-                                          if topics.level_of(st) >= topics.LEVEL_ERROR else None)
+            if st.name == f'umis/joint_board_{axis}':
+                self.board_faults[axis] = ((st.message or 'fault')
+                                           if topics.level_of(st) >= topics.LEVEL_ERROR else None)
+                self._set_fault(axis)
 
     def on_trajectory_status(self, msg: DiagnosticArray):
         for st in msg.status:
@@ -132,6 +210,8 @@ class ControllerNode(Node):
 
     def check_liveness(self):
         """Is a waited-for peer still on the graph? (the middleware's answer, not a timeout)"""
+        for topic in self.trust:          # a rogue that replaced a publisher between messages
+            self._refused(topic, force=True)
         bus = self.count_publishers(topics.BOARDS_STATE) > 0
         per_axis = {a: self.count_publishers(topics.board_state_topic(a)) > 0 for a in range(1, self.dof + 1)}
         self.publish(self.core.check_liveness(self.count_publishers(topics.REFERENCE) > 0,

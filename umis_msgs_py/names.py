@@ -60,6 +60,13 @@ def board_drive_topic(axis: int) -> str:
     return f'{board_namespace(axis)}/drive'
 
 
+def board_status_topic(axis: int) -> str:
+    """board -> controller: the board's own state and fault (diagnostic_msgs/DiagnosticArray,
+    the same status as on /diagnostics; the controller takes board faults only from here,
+    where the publisher is checked)."""
+    return f'{board_namespace(axis)}/status'
+
+
 def board_reset_service(axis: int) -> str:
     return f'{board_namespace(axis)}/reset'
 

@@ -6,6 +6,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_sim.board_bus import BusSegment
 
 __all__ = ['BoardBus']
@@ -30,12 +31,14 @@ class BoardBus(Node):
         self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
         self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
         self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+        self.create_timer(CHECK_PERIOD, self.check_trust)
 
     def on_frame(self, msg):
+        publishers = self.count_publishers(topics.PLANT_FRAME)        # once for every board
         self.segment.begin_frame()
         try:
             for b in self.boards:
-                b.on_frame(msg)
+                b.on_frame(msg, publishers)
         finally:
             reports, drive = self.segment.end_frame()
         if reports is not None:
@@ -50,6 +53,13 @@ class BoardBus(Node):
         publishers = self.count_publishers(topics.EFFORT_COMMAND)    # once for every board
         for b in self.boards:
             b.on_command(msg, publishers)
+
+    def check_trust(self):
+        """The liveness timer's pass: every board lists its inputs' publishers again."""
+        commands, frames = (self.count_publishers(t) for t in (topics.EFFORT_COMMAND, topics.PLANT_FRAME))
+        for b in self.boards:
+            b.check_trust(topics.EFFORT_COMMAND, commands, force=True)
+            b.check_trust(topics.PLANT_FRAME, frames, force=True)
 
     def report(self, axis, position, velocity, effort):
         self.segment.report(axis, position, velocity, effort)

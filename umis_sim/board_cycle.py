@@ -143,7 +143,9 @@ class BoardCycle:
         self.last_command_stamp = -1.0
         self.ignored_repeats = 0
         self.rejected_frames = 0
-        self.untrusted = ''                # why commands are refused (a second publisher)
+        self.untrusted = ''                # why commands are refused (their topic's publishers)
+        self.frames_untrusted = ''         # why frames are refused (their topic's publishers)
+        self.hold: Optional[tuple] = None  # (brake, torque) held after distrust, until reset
         self.rejections: List[str] = []    # why values were refused, for the node's log
         self.published_state = board.state          # the state the diagnostics last said
         self.cycles_per_second = int(round(1.0 / self.cycle_period))
@@ -179,6 +181,11 @@ class BoardCycle:
         """(report, drive, again): the report of ``cycle`` (None: an old frame, or one refused:
         the reason is in :attr:`rejections`), the drive to send now (None: it waits for the
         command), ``again``: a frame sent again."""
+        if self.frames_untrusted:
+            if not 0 <= cycle < MAX_CYCLE:
+                return None, None, False
+            self.answered = self.hold_drive(cycle)
+            return None, self.answered, False
         if cycle == self.cycle:
             return self.report, (self.answered if self.answered and self.answered.cycle == cycle
                                  else None), True
@@ -209,6 +216,9 @@ class BoardCycle:
     def finish(self) -> Drive:
         """The drive of the current cycle, from the latched command (the watchdog decides)."""
         self.pending = False
+        if self.hold is not None:
+            self.answered = self.hold_drive(self.cycle)
+            return self.answered
         out = self.board.efforts_for_next_cycle(self.cycle_time)
         self.answered = Drive(self.cycle, bool(out.brake[-1]), tuple(out.efforts))
         return self.answered
@@ -259,23 +269,53 @@ class BoardCycle:
             self.rejections.append(reason)
         return self.command(stamp, effort)
 
-    def command_sources(self, publishers: int, names=()) -> tuple:
-        """How many nodes publish effort commands (the middleware's answer). Only the
-        controller may: with more than one, every command is refused (the board cannot tell
-        which is which) and a waiting cycle goes out without one, so the watchdog brakes the
-        joint. Returns (reason to report, or '' if nothing changed; the drive released)."""
-        if publishers > 1:
-            if self.untrusted:
-                return '', None
-            self.untrusted = (f'{publishers} publishers of effort commands '
-                              f'({", ".join(names) or "unnamed"}): only the controller may command '
-                              'the arm; every command refused until one remains')
-            self.board.silence_cause = self.untrusted     # what the watchdog will name
-            return self.untrusted, (self.finish() if self.pending else None)
-        if self.untrusted:
+    # --- trust: who publishes the board's inputs (umis_msgs_py.trust decides) -------------
+    def distrust_commands(self, reason: str) -> Optional[Drive]:
+        """The effort-command topic has a publisher the graph does not name, or more than one:
+        the board cannot tell the controller's commands from the others, so it refuses every
+        command and holds (:meth:`hold_drive`) until the operator resets it. Returns the drive
+        of a waiting cycle (it goes out now: no deadlock)."""
+        self.untrusted = reason
+        self._enter_hold(reason)
+        return self.finish() if self.pending else None
+
+    def distrust_frames(self, reason: str):
+        """The encoder-frame topic is not the plant's alone: no sample is taken (no report),
+        each frame is answered with the hold drive (the plant's time goes on), until the
+        operator resets the board once the plant is the only publisher again."""
+        self.frames_untrusted = reason
+        self._enter_hold(reason)
+        self.pending = False
+        self.cycle = -1                  # the next trusted frame starts the count again
+
+    def trust_again(self, commands: bool):
+        """The topic's publishers are the graph's again; the hold stays until a reset."""
+        if commands:
             self.untrusted = ''
-            return 'one publisher of effort commands again: commands are taken again', None
-        return '', None
+        else:
+            self.frames_untrusted = ''
+
+    def _enter_hold(self, reason: str):
+        """The hold a drive engineer sets as the fault reaction to a corrupted command link:
+        an axis with a brake brakes (unpowered, as the watchdog does); an axis without one
+        (nothing else holds it against gravity) keeps the torque it was driving (its last
+        report's, one cycle older than any command the check may have missed), neither
+        more nor less, so the arm stays where it is. The board is in fault (ERROR, named)."""
+        b = self.board
+        cfg = b.config
+        if self.hold is None:
+            torque = 0.0
+            if not cfg.has_brake and b.state is BoardState.ENABLED and self.report is not None:
+                torque = max(-cfg.effort_limit, min(cfg.effort_limit, self.report.effort))
+            self.hold = (cfg.has_brake, torque)
+        held = 'braked' if cfg.has_brake else f'holding {self.hold[1]:.4g} N*m'
+        b.inject_fault(f'{cfg.joint_name}: {reason} ({held} until reset)')
+        b.silence_cause = reason
+
+    def hold_drive(self, cycle: int) -> Drive:
+        """The drive of ``cycle`` while holding: the brake, or the held torque."""
+        brake, torque = self.hold
+        return Drive(cycle, brake, (torque,) * self.board.config.periods_per_cycle)
 
     def controller_presence(self, present: bool) -> Optional[Drive]:
         """The middleware's answer (a liveness check, not a timeout). Returns the drive of a
@@ -307,9 +347,12 @@ class BoardCycle:
     def reset(self) -> tuple:
         """The reset service: (success, message)."""
         name = self.board.config.joint_name
+        if self.untrusted or self.frames_untrusted:
+            return False, f'{name}: not reset: {self.untrusted or self.frames_untrusted}'
         if not self.board.reset():
             return False, f'{name}: not in fault ({self.board.state.value})'
         self.published_state = self.board.state
+        self.hold = None
         return True, f'{name}: fault cleared'
 
     def inject_fault(self) -> str:
@@ -328,7 +371,9 @@ class BoardCycle:
                   ('rejected_frames', str(self.rejected_frames)),
                   ('stale_cycles', str(b.stale_cycles)),
                   ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}'),
-                  ('untrusted', self.untrusted)]
+                  ('untrusted', self.untrusted or self.frames_untrusted),
+                  ('hold', '' if self.hold is None else
+                   ('brake' if self.hold[0] else f'{self.hold[1]:.6g} N*m'))]
         if link.faults.active:
             values += [('injected_drops', str(link.dropped)),
                        ('injected_duplicates', str(link.duplicated)),

@@ -21,6 +21,7 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare_schema
 from umis_msgs_py.runner import log, spin_nodes
+from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
 from umis_sim.board import BoardState
 from umis_sim.board_cycle import BOARD_PARAMETERS, build_board_cycle
 
@@ -51,6 +52,12 @@ class JointBoardNode(Node):
                                                          stride=p.periods_per_cycle + 1)]
         self.bus = bus
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+        # the same status on a topic of the board's own: the controller takes faults only there
+        self.pub_status = self.create_publisher(DiagnosticArray, topics.board_status_topic(p.axis),
+                                                topics.STATUS_QOS)
+        self.trust = {t: PublisherCheck(t, expected_publishers(t, self.dof), what)
+                      for t, what in ((topics.EFFORT_COMMAND, 'effort commands'),
+                                      (topics.PLANT_FRAME, 'encoder frames'))}
         if bus is None:
             self.pub_state = self.create_publisher(JointState, topics.board_state_topic(p.axis), topics.CONTROL_QOS)
             self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(p.axis), topics.CONTROL_QOS)
@@ -63,7 +70,10 @@ class JointBoardNode(Node):
         self.publish_diagnostics('started')
 
     # --- plant side: frames to core calls ----------------------------------------------
-    def on_frame(self, msg: JointState):
+    def on_frame(self, msg: JointState, publishers: int = 0):
+        """A plant frame; ``publishers``: the frame topic's publisher count (the bus counts
+        once for every board; 0: count here)."""
+        self.check_trust(topics.PLANT_FRAME, publishers or self.count_publishers(topics.PLANT_FRAME))
         try:
             cycle = int(msg.header.frame_id)
         except ValueError:
@@ -74,6 +84,8 @@ class JointBoardNode(Node):
                                                msg.position[i::n], msg.velocity[i::n])
         if report is None:
             self._log_rejections()
+            if drive is not None:        # frames untrusted: the hold drive, no measurement
+                self._send_drive(drive)
             return
         if not again:
             self.state_msg.header.stamp = msg.header.stamp
@@ -105,34 +117,51 @@ class JointBoardNode(Node):
             self.publish_diagnostics(message)
 
     def check_controller(self):
-        """Liveness, not a timeout: a waiting cycle waits while the controller is on the graph."""
-        present = self.count_publishers(topics.EFFORT_COMMAND) > 0
+        """Liveness, not a timeout: a waiting cycle waits while the controller is on the graph;
+        the inputs' publishers are listed again (a rogue that replaced one between messages)."""
+        count = self.count_publishers(topics.EFFORT_COMMAND)
+        present = count > 0
         if not present and self.core.controller_present:
             self.get_logger().error(f'{self.joint_name}: the controller left the graph '
                                     '(process ended): no more commands; the watchdog stops the drive')
         drive = self.core.controller_presence(present)
         if drive is not None:
             self._send_drive(drive)      # nobody will answer: the watchdog decides, in sim time
+        if self.bus is None:
+            self.check_trust(topics.EFFORT_COMMAND, count, force=True)
+            self.check_trust(topics.PLANT_FRAME, self.count_publishers(topics.PLANT_FRAME), force=True)
 
     # --- controller side: commands to core calls ----------------------------------------
     def on_command(self, msg: JointState, publishers: int = 0):
         """A command; ``publishers``: how many nodes publish commands (the bus counts once for
-        every board; 0: count here). More than one: refused, reported (command_sources)."""
-        self.check_sources(publishers or self.count_publishers(topics.EFFORT_COMMAND))
+        every board; 0: count here). A publisher the graph does not name, or a second one:
+        every command refused, the board holds (BoardCycle.distrust_commands)."""
+        self.check_trust(topics.EFFORT_COMMAND, publishers or self.count_publishers(topics.EFFORT_COMMAND))
         drive = self.core.command_for(topics.stamp_to_ns(msg.header.stamp) * 1e-9, msg.name, msg.effort)
         self._log_rejections()
         if drive is not None:
             self._send_drive(drive)
 
-    def check_sources(self, publishers: int):
-        names = ()
-        if publishers > 1:
-            names = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                     for i in self.get_publishers_info_by_topic(topics.EFFORT_COMMAND)]
-        reason, drive = self.core.command_sources(publishers, names)
-        if reason:
-            log(self.get_logger(), 'error' if publishers > 1 else 'warn', f'{self.joint_name}: {reason}')
-            self.publish_diagnostics(reason)
+    def check_trust(self, topic: str, count: int, force: bool = False):
+        """The topic's publishers against the graph's (umis_msgs_py.trust): the full list only
+        when the count changed (or ``force``); a change is logged and reported."""
+        check = self.trust[topic]
+        note = check.update(count, lambda: [node_name(i.node_namespace, i.node_name)
+                                            for i in self.get_publishers_info_by_topic(topic)], force)
+        if note is None:
+            return
+        commands = topic == topics.EFFORT_COMMAND
+        drive = None
+        if check.refused:
+            self.get_logger().error(f'{self.joint_name}: {note}')
+            if commands:
+                drive = self.core.distrust_commands(check.refused)
+            else:
+                self.core.distrust_frames(check.refused)
+        else:
+            self.get_logger().warn(f'{self.joint_name}: {note}; holding until reset')
+            self.core.trust_again(commands)
+        self.publish_diagnostics(self.board.fault_reason if check.refused else note)
         if drive is not None:
             self._send_drive(drive)
 
@@ -156,12 +185,14 @@ class JointBoardNode(Node):
     def publish_diagnostics(self, message: str):
         arr = DiagnosticArray()
         topics.set_stamp(arr.header.stamp, int(round(self.core.cycle_time * 1e9)))
-        level = DiagnosticStatus.ERROR if self.core.untrusted else _LEVEL[self.board.state]
+        level = (DiagnosticStatus.ERROR if self.core.untrusted or self.core.frames_untrusted
+                 else _LEVEL[self.board.state])
         st = DiagnosticStatus(level=level, name=f'umis/joint_board_{self.axis}',
                               hardware_id=self.joint_name, message=message)
         st.values = [KeyValue(key=k, value=v) for k, v in self.core.diagnostic_values()]
         arr.status = [st]
         self.pub_diag.publish(arr)
+        self.pub_status.publish(arr)
 
 
 def main(args=None):

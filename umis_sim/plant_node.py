@@ -24,6 +24,7 @@ from umis_msgs_py import topics
 from umis_msgs_py.liveness import freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare_schema
 from umis_msgs_py.runner import log
+from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
 from umis_sim.plant import Plant
 from umis_sim.plant_loop import PLANT_PARAMETERS, PlantLoop, plant_options
 
@@ -54,15 +55,60 @@ class PlantNode(Node):
         self.pub_states = self.create_publisher(JointState, topics.PLANT_JOINT_STATES, topics.OBSERVED_QOS)
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS)
+        # the drives' publishers against the graph's (umis_msgs_py.trust): a drive topic with a
+        # stranger or a second publisher is refused; its axes get the drive they last had
+        self.trust = {t: PublisherCheck(t, expected_publishers(t, self.dof), 'drives')
+                      for t in [topics.BOARDS_DRIVE] + [topics.board_drive_topic(a)
+                                                         for a in range(1, self.dof + 1)]}
+        self.held = {}                  # axis -> (brake, torque) while its drive is refused
+        self.fed_axes = {topics.BOARDS_DRIVE: tuple(range(1, self.dof + 1)),
+                         **{topics.board_drive_topic(a): (a,) for a in range(1, self.dof + 1)}}
         for axis in range(1, self.dof + 1):
             self.create_subscription(Float64MultiArray, topics.board_drive_topic(axis),
-                                     lambda msg, a=axis: self._warn(self.loop.take_drive(
-                                         a, msg.layout.data_offset, msg.data)), topics.CONTROL_QOS)
-        self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self._warn(
-            self.loop.take_bus_drive(int(msg.layout.data_offset), msg.data)), topics.CONTROL_QOS)
+                                     lambda msg, a=axis: self.on_drive(a, msg), topics.CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self.on_drive(0, msg),
+                                 topics.CONTROL_QOS)
         if p.recorder_lag_cycles > 0:
             self.create_subscription(Clock, topics.RECORDER_PROGRESS, lambda msg: self.loop.take_recorder_progress(
                 topics.stamp_to_ns(msg.clock)), topics.CONTROL_QOS)
+
+    def on_drive(self, axis: int, msg):
+        """A board's drive (``axis``) or the bus's (0), taken only while its topic is trusted."""
+        topic = topics.board_drive_topic(axis) if axis else topics.BOARDS_DRIVE
+        if self.check_trust(topic):
+            return
+        self._warn(self.loop.take_drive(axis, msg.layout.data_offset, msg.data) if axis else
+                   self.loop.take_bus_drive(int(msg.layout.data_offset), msg.data))
+
+    def check_trust(self, topic: str, force: bool = False) -> str:
+        """Why ``topic``'s drives are refused ('' if trusted). On detection the axes it feeds
+        (the bus: all; one board's topic: its axis, unless the bus carries the drives) hold
+        the drive they last had (brake, last torque) each cycle, until it is trusted again."""
+        check = self.trust[topic]
+        note = check.update(self.count_publishers(topic), lambda: [
+            node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)], force)
+        if note is not None:
+            self.log('error' if check.refused else 'warn', note)
+            self.diagnostics('error' if check.refused else 'warn', note, untrusted=check.refused)
+            bus_in_use = self.count_publishers(topics.BOARDS_DRIVE) > 0
+            held = {}
+            for t, c in self.trust.items():
+                if c.refused and (t == topics.BOARDS_DRIVE or not bus_in_use):
+                    for a in self.fed_axes[t]:
+                        held[a] = self.held.get(a) or self._last_drive(a)
+            self.held = held
+            self._feed_held(self.loop.cycle)      # the cycle waiting now gets it too
+        return check.refused
+
+    def _feed_held(self, cycle: int):
+        n = self.loop.periods_per_cycle
+        for axis, (brake, torque) in self.held.items():      # refused drives: the held one
+            self.loop.take_drive(axis, cycle, [float(brake)] + [torque] * n)
+
+    def _last_drive(self, axis: int) -> tuple:
+        """(brake, torque) of the axis's last drive taken (none yet: braked, unpowered)."""
+        entry = self.loop.collector.drives.get(axis)
+        return (True, 0.0) if entry is None else (entry[1], float(entry[2][-1]))
 
     def _warn(self, text: str):
         if text:
@@ -102,6 +148,10 @@ class PlantNode(Node):
         self.joint_states.velocity = vel[-1].tolist()
         self.joint_states.effort = eff[-1].tolist()
         self.pub_states.publish(self.joint_states)
+        if cycle % 400 == 0:         # once a sim second: a rogue that replaced a publisher
+            for topic in self.trust:
+                self.check_trust(topic, force=True)
+        self._feed_held(cycle)
 
     def resend_frame(self):
         """The frame only, for boards that missed it: the rest was delivered, must not repeat."""
