@@ -34,7 +34,9 @@ def main():
     model = load_model()
     n = model.dof
     rclpy.init()
-    node = rclpy.create_node('test_controller', namespace='/umis')
+    # in the controller's role, under its name: the boards take effort commands only from the
+    # node the graph names (/umis/controller, umis_msgs_py.trust)
+    node = rclpy.create_node('controller', namespace='/umis')
     pub = node.create_publisher(JointState, topics.EFFORT_COMMAND, topics.CONTROL_QOS)
     reports, plant, diags, commands = {}, [], [], []
     state = {'cycles': 0, 'stopped_at': None, 'reset_done': False, 'resets': []}

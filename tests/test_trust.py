@@ -1,6 +1,6 @@
 """The check of a topic's publishers against the graph's (umis_msgs_py.trust), in process."""
 from umis_msgs_py import names as N
-from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
+from umis_msgs_py.trust import UNNAMED, PublisherCheck, expected_publishers, node_name
 
 
 def test_the_graph_names_one_publisher_per_checked_topic():
@@ -13,7 +13,7 @@ def test_the_graph_names_one_publisher_per_checked_topic():
             assert expected_publishers(topic, 6) == (f'/umis/joint_board_{axis}',)
     assert expected_publishers(N.board_state_topic(7), 6) == ()
     assert expected_publishers(N.DIAGNOSTICS, 6) == ()
-    assert node_name('_NODE_NAMESPACE_UNKNOWN_', '_NODE_NAME_UNKNOWN_') == '(unnamed node)'
+    assert node_name('_NODE_NAMESPACE_UNKNOWN_', '_NODE_NAME_UNKNOWN_') == UNNAMED == '(unnamed node)'
     assert node_name('/umis/', 'controller') == node_name('/umis', 'controller') == '/umis/controller'
 
 
@@ -44,3 +44,12 @@ def test_a_stranger_or_a_second_publisher_is_refused_and_named_the_list_asked_on
     assert '/umis/impostor not a publisher' in check.update(1, listing, force=True)
     pubs[:] = ['/umis/controller', '/umis/controller']             # the same name twice
     assert 'more than one publisher' in check.update(2, listing)
+
+
+def test_one_publisher_not_yet_named_waits_for_its_name_more_matched_than_listed_are_strangers():
+    check = PublisherCheck(N.EFFORT_COMMAND, ['/umis/controller'])
+    assert check.update(1, lambda: []) is None and check.count == -1 and not check.refused
+    assert check.update(1, lambda: ['(unnamed node)']) is None and check.count == -1
+    assert check.update(1, lambda: ['/umis/controller']) is None and check.count == 1
+    note = check.update(2, lambda: ['/umis/controller'])          # the graph behind the match
+    assert note and '(unnamed node) not a publisher the graph names' in note

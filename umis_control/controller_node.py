@@ -58,20 +58,25 @@ class ControllerNode(Node):
         # each input's publishers against the graph's (umis_msgs_py.trust); board faults come
         # from each board's own status topic, never from /diagnostics (anyone may publish there)
         checked = [(topics.BOARDS_STATE, 'board reports'), (topics.REFERENCE, 'reference samples')]
+        self.subs = {}
         for axis in range(1, self.dof + 1):
             checked += [(topics.board_state_topic(axis), 'board reports'),
                         (topics.board_status_topic(axis), 'board statuses')]
-            self.create_subscription(JointState, topics.board_state_topic(axis),
-                                     lambda m, a=axis: self.on_report(a, m), topics.CONTROL_QOS)
-            self.create_subscription(DiagnosticArray, topics.board_status_topic(axis),
-                                     lambda m, a=axis: self.on_board_status(a, m), topics.STATUS_QOS)
+            self.subs[topics.board_state_topic(axis)] = self.create_subscription(
+                JointState, topics.board_state_topic(axis), lambda m, a=axis: self.on_report(a, m),
+                topics.CONTROL_QOS)
+            self.subs[topics.board_status_topic(axis)] = self.create_subscription(
+                DiagnosticArray, topics.board_status_topic(axis),
+                lambda m, a=axis: self.on_board_status(a, m), topics.STATUS_QOS)
         self.trust = {t: PublisherCheck(t, expected_publishers(t, self.dof), what) for t, what in checked}
         self.board_faults = {}          # axis -> the board's own fault (its status topic)
         self.trust_faults = {}          # axis -> why its data is refused (untrusted publishers)
         self.reference_dropped_ns = -1  # the newest instant of a refused reference message
         self.reference_stop_noted = False
-        self.create_subscription(JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
-        self.create_subscription(JointTrajectory, topics.REFERENCE, self.on_reference, topics.REFERENCE_QOS)
+        self.subs[topics.BOARDS_STATE] = self.create_subscription(
+            JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
+        self.subs[topics.REFERENCE] = self.create_subscription(
+            JointTrajectory, topics.REFERENCE, self.on_reference, topics.REFERENCE_QOS)
         # the goal id of each move, from the trajectory node's acceptance (its start instant)
         self.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self.on_trajectory_status,
                                  topics.STATUS_QOS)
@@ -120,7 +125,7 @@ class ControllerNode(Node):
         the full list when the count changed; a change is logged and marks the board data bad
         (a move stops, the arm holds where it was measured)."""
         check = self.trust[topic]
-        note = check.update(self.count_publishers(topic), lambda: [
+        note = check.update(self.subs[topic].get_publisher_count(), lambda: [
             node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)], force)
         if note is not None:
             log(self.get_logger(), 'error' if check.refused else 'warn', note)

@@ -8,8 +8,9 @@ namespace). A topic's data is trusted while every publisher on it is a node the 
 for it and there is at most one: otherwise every message on it is refused (the subscriber
 cannot tell the good ones apart) until that is true again.
 
-Cost: the shell counts the topic's publishers per message (``count_publishers``, a few us);
-the full list is asked for only when the count changes (and on the shells' liveness timer,
+Cost: the shell takes its subscription's matched-publisher count per message (about 2 us:
+``bench/bench_trust.py``; the graph's ``count_publishers`` costs 10x that); the full list is
+asked for only when the count changes (and on the shells' liveness timer,
 so that a rogue replacing a publisher between two messages is still seen within a check
 period).
 
@@ -23,14 +24,16 @@ from typing import Callable, Iterable, Optional
 
 from . import names as N
 
-__all__ = ['PublisherCheck', 'expected_publishers', 'node_name']
+__all__ = ['PublisherCheck', 'expected_publishers', 'node_name', 'UNNAMED']
+
+UNNAMED = '(unnamed node)'      # a publisher discovery has matched or listed but not named yet
 
 
 def node_name(namespace: str, name: str) -> str:
     """A node's full name, as the graph spec names it: '/umis/controller' (a node discovery has
     not named yet: '(unnamed node)', a stranger as well)."""
     if 'UNKNOWN' in name or 'UNKNOWN' in namespace:
-        return '(unnamed node)'
+        return UNNAMED
     return f'{namespace.rstrip("/")}/{name}'
 
 
@@ -81,14 +84,22 @@ class PublisherCheck:
 
     def update(self, count: int, list_publishers: Callable[[], list],
                force: bool = False) -> Optional[str]:
-        """The verdict for ``count`` publishers (0: not yet discovered, the last verdict
-        stands); a note if it changed, else None."""
+        """The verdict for ``count`` publishers (the subscription's matched publishers: 0, none
+        yet, the last verdict stands); a note if it changed, else None. One publisher that
+        discovery has not named yet: no verdict (asked again at the next message: at start-up
+        the graph's own publisher is often matched before it is named); more matched than
+        listed: the missing ones are strangers (unnamed)."""
         if count == self.count and not force:
             return None
-        self.count = count
         if count <= 0:
+            self.count = count
             return None
-        self.publishers = tuple(list_publishers())
+        publishers = tuple(list_publishers())
+        if count == 1 and (not publishers or publishers == (UNNAMED,)):
+            self.count = -1
+            return None
+        self.count = count
+        self.publishers = publishers + (UNNAMED,) * (count - len(publishers))
         reason = self.verdict(self.publishers)
         if reason == self.refused:
             return None

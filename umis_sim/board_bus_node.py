@@ -29,12 +29,13 @@ class BoardBus(Node):
             MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
         self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
         self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+        self.subs = {t: self.create_subscription(JointState, t, cb, topics.CONTROL_QOS)
+                     for t, cb in ((topics.PLANT_FRAME, self.on_frame),
+                                   (topics.EFFORT_COMMAND, self.on_command))}
         self.create_timer(CHECK_PERIOD, self.check_trust)
 
     def on_frame(self, msg):
-        publishers = self.count_publishers(topics.PLANT_FRAME)        # once for every board
+        publishers = self.subs[topics.PLANT_FRAME].get_publisher_count()     # once for all boards
         self.segment.begin_frame()
         try:
             for b in self.boards:
@@ -50,16 +51,16 @@ class BoardBus(Node):
         self._publish_drive(drive)
 
     def on_command(self, msg):
-        publishers = self.count_publishers(topics.EFFORT_COMMAND)    # once for every board
+        publishers = self.subs[topics.EFFORT_COMMAND].get_publisher_count()  # once for all boards
         for b in self.boards:
             b.on_command(msg, publishers)
 
     def check_trust(self):
         """The liveness timer's pass: every board lists its inputs' publishers again."""
-        commands, frames = (self.count_publishers(t) for t in (topics.EFFORT_COMMAND, topics.PLANT_FRAME))
+        counts = {t: sub.get_publisher_count() for t, sub in self.subs.items()}
         for b in self.boards:
-            b.check_trust(topics.EFFORT_COMMAND, commands, force=True)
-            b.check_trust(topics.PLANT_FRAME, frames, force=True)
+            for topic, count in counts.items():
+                b.check_trust(topic, count, force=True)
 
     def report(self, axis, position, velocity, effort):
         self.segment.report(axis, position, velocity, effort)

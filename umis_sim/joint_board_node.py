@@ -61,8 +61,9 @@ class JointBoardNode(Node):
         if bus is None:
             self.pub_state = self.create_publisher(JointState, topics.board_state_topic(p.axis), topics.CONTROL_QOS)
             self.pub_drive = self.create_publisher(Float64MultiArray, topics.board_drive_topic(p.axis), topics.CONTROL_QOS)
-            self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
-            self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+            self.subs = {t: self.create_subscription(JointState, t, cb, topics.CONTROL_QOS)
+                         for t, cb in ((topics.PLANT_FRAME, self.on_frame),
+                                       (topics.EFFORT_COMMAND, self.on_command))}
         for service, answer in ((topics.board_reset_service(p.axis), self.on_reset),
                                 (topics.board_fault_service(p.axis), self.on_inject_fault)):
             self.create_service(Trigger, service, answer, qos_profile=topics.SERVICE_QOS)
@@ -71,9 +72,9 @@ class JointBoardNode(Node):
 
     # --- plant side: frames to core calls ----------------------------------------------
     def on_frame(self, msg: JointState, publishers: int = 0):
-        """A plant frame; ``publishers``: the frame topic's publisher count (the bus counts
+        """A plant frame; ``publishers``: the frame topic's matched publishers (the bus counts
         once for every board; 0: count here)."""
-        self.check_trust(topics.PLANT_FRAME, publishers or self.count_publishers(topics.PLANT_FRAME))
+        self.check_trust(topics.PLANT_FRAME, publishers or self.subs[topics.PLANT_FRAME].get_publisher_count())
         try:
             cycle = int(msg.header.frame_id)
         except ValueError:
@@ -128,15 +129,16 @@ class JointBoardNode(Node):
         if drive is not None:
             self._send_drive(drive)      # nobody will answer: the watchdog decides, in sim time
         if self.bus is None:
-            self.check_trust(topics.EFFORT_COMMAND, count, force=True)
-            self.check_trust(topics.PLANT_FRAME, self.count_publishers(topics.PLANT_FRAME), force=True)
+            for topic, sub in self.subs.items():
+                self.check_trust(topic, sub.get_publisher_count(), force=True)
 
     # --- controller side: commands to core calls ----------------------------------------
     def on_command(self, msg: JointState, publishers: int = 0):
-        """A command; ``publishers``: how many nodes publish commands (the bus counts once for
-        every board; 0: count here). A publisher the graph does not name, or a second one:
+        """A command; ``publishers``: the command topic's matched publishers (the bus counts
+        once for every board; 0: count here). A publisher the graph does not name, or a second one:
         every command refused, the board holds (BoardCycle.distrust_commands)."""
-        self.check_trust(topics.EFFORT_COMMAND, publishers or self.count_publishers(topics.EFFORT_COMMAND))
+        self.check_trust(topics.EFFORT_COMMAND,
+                         publishers or self.subs[topics.EFFORT_COMMAND].get_publisher_count())
         drive = self.core.command_for(topics.stamp_to_ns(msg.header.stamp) * 1e-9, msg.name, msg.effort)
         self._log_rejections()
         if drive is not None:

@@ -63,11 +63,11 @@ class PlantNode(Node):
         self.held = {}                  # axis -> (brake, torque) while its drive is refused
         self.fed_axes = {topics.BOARDS_DRIVE: tuple(range(1, self.dof + 1)),
                          **{topics.board_drive_topic(a): (a,) for a in range(1, self.dof + 1)}}
-        for axis in range(1, self.dof + 1):
-            self.create_subscription(Float64MultiArray, topics.board_drive_topic(axis),
-                                     lambda msg, a=axis: self.on_drive(a, msg), topics.CONTROL_QOS)
-        self.create_subscription(Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self.on_drive(0, msg),
-                                 topics.CONTROL_QOS)
+        self.subs = {topics.board_drive_topic(a): self.create_subscription(
+            Float64MultiArray, topics.board_drive_topic(a), lambda msg, a=a: self.on_drive(a, msg),
+            topics.CONTROL_QOS) for a in range(1, self.dof + 1)}
+        self.subs[topics.BOARDS_DRIVE] = self.create_subscription(
+            Float64MultiArray, topics.BOARDS_DRIVE, lambda msg: self.on_drive(0, msg), topics.CONTROL_QOS)
         if p.recorder_lag_cycles > 0:
             self.create_subscription(Clock, topics.RECORDER_PROGRESS, lambda msg: self.loop.take_recorder_progress(
                 topics.stamp_to_ns(msg.clock)), topics.CONTROL_QOS)
@@ -85,7 +85,7 @@ class PlantNode(Node):
         (the bus: all; one board's topic: its axis, unless the bus carries the drives) hold
         the drive they last had (brake, last torque) each cycle, until it is trusted again."""
         check = self.trust[topic]
-        note = check.update(self.count_publishers(topic), lambda: [
+        note = check.update(self.subs[topic].get_publisher_count(), lambda: [
             node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)], force)
         if note is not None:
             self.log('error' if check.refused else 'warn', note)
