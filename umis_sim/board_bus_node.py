@@ -17,9 +17,13 @@ class BoardBus(Node):
     combined topics (:data:`topics.BOARDS_STATE`, :data:`topics.BOARDS_DRIVE`) of
     :class:`umis_sim.board_bus.BusSegment`."""
 
-    def __init__(self, joint_names, periods: int, **kwargs):
+    def __init__(self, joint_names, periods: int, drive_sink=None, **kwargs):
+        """``drive_sink(cycle, data)``: boards wired to the plant in its process (the plant node's
+        ``--with-boards``): the plant's frame comes by a call to :meth:`on_frame`, not the
+        topic, and each combined drive goes to the sink as well as on its topic (observers)."""
         super().__init__('joint_boards', namespace='/umis', **kwargs)
         self.boards = []
+        self.drive_sink = drive_sink
         dof = len(joint_names)
         self.segment = BusSegment(dof)
         self.state_msg = JointState(name=list(joint_names))
@@ -29,13 +33,17 @@ class BoardBus(Node):
             MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
         self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
         self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
+        # the frame wired by a call (drive_sink): no frame topic to trust
+        wired = drive_sink is not None
         self.subs = {t: self.create_subscription(JointState, t, cb, topics.CONTROL_QOS)
-                     for t, cb in ((topics.PLANT_FRAME, self.on_frame),
-                                   (topics.EFFORT_COMMAND, self.on_command))}
+                     for t, cb in ((topics.PLANT_FRAME, self.on_frame), (topics.EFFORT_COMMAND, self.on_command))
+                     if not (wired and t == topics.PLANT_FRAME)}
         self.create_timer(CHECK_PERIOD, self.check_trust)
 
     def on_frame(self, msg):
-        publishers = self.subs[topics.PLANT_FRAME].get_publisher_count()     # once for all boards
+        # once for all boards; wired to the plant (a call, no topic): -1, nothing to check
+        sub = self.subs.get(topics.PLANT_FRAME)
+        publishers = sub.get_publisher_count() if sub is not None else -1
         self.segment.begin_frame()
         try:
             for b in self.boards:
@@ -71,4 +79,6 @@ class BoardBus(Node):
     def _publish_drive(self, drive):
         if drive is not None:
             self.drive_msg.layout.data_offset, self.drive_msg.data = drive
+            if self.drive_sink is not None:
+                self.drive_sink(*drive)
             self.pub_drive.publish(self.drive_msg)
