@@ -8,8 +8,9 @@ nodes subscribe to (reference, goals, board reports, encoder frames, statuses, d
 recorder progress). Prints: nodes that died, tracebacks in their logs, the arm's largest
 motion (plant joint states), whether sim time went on for a second after the fuzz, and the
 rejections each node logged. The target of the hostile-input issue: no death, no traceback,
-< 5e-3 rad, time goes on. Not a test yet: forged but plausible board reports and frames are
-still taken (see the closing notes), so it documents where the trust checks must go.
+< 5e-3 rad, time goes on. The client is a second publisher on the board reports and the
+encoder frame: the trust checks (umis_msgs_py.trust) refuse those topics wholesale and the
+graph holds (tests/test_trust_graph.py tests each command topic with plausible forgeries).
 """
 import argparse
 import contextlib
