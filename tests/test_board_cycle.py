@@ -246,7 +246,7 @@ def test_untrusted_commands_are_all_refused_and_the_unbraked_axis_holds_its_torq
     assert bc.board.state is BoardState.ENABLED
 
 
-def test_a_braked_axis_brakes_on_untrusted_commands():
+def test_a_braked_axis_also_brakes_on_untrusted_commands_its_motor_still_holding():
     board = JointBoard(BoardConfig(joint_name='joint_2', effort_limit=100.0, reject_above=200.0,
                                    counts_per_rev=131072, has_brake=True))
     bc = BoardCycle(board, 2, wait_for_controller=True)
@@ -255,7 +255,8 @@ def test_a_braked_axis_brakes_on_untrusted_commands():
     _frame(bc, 1)
     _frame(bc, 2)
     drive = bc.distrust_commands('rogue')
-    assert drive.brake and drive.efforts == (0.0,) * 5 and 'braked until reset' in board.fault_reason
+    assert drive.brake and drive.efforts == (30.0,) * 5
+    assert 'holding 30 N*m, braked until reset' in board.fault_reason
 
 
 def test_untrusted_frames_take_no_sample_and_answer_each_frame_with_the_hold():

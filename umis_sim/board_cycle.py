@@ -296,20 +296,21 @@ class BoardCycle:
             self.frames_untrusted = ''
 
     def _enter_hold(self, reason: str):
-        """The hold a drive engineer sets as the fault reaction to a corrupted command link:
-        an axis with a brake brakes (unpowered, as the watchdog does); an axis without one
-        (nothing else holds it against gravity) keeps the torque it was driving (its last
-        report's, one cycle older than any command the check may have missed), neither
-        more nor less, so the arm stays where it is. The board is in fault (ERROR, named)."""
+        """The fault reaction a drive engineer sets for a corrupted command link: the axis keeps
+        the torque it was driving (its last report's, one cycle older than any command the
+        check may have missed), neither more nor less, so the arm stays where it is; an axis
+        with a brake also engages it (the motor holds the load while the brake takes it, as
+        at any powered stop: a brake alone, loaded at once, lets the joint creep). The board is
+        in fault (ERROR, named) until the operator's reset."""
         b = self.board
         cfg = b.config
         if self.hold is None:
             torque = 0.0
-            if not cfg.has_brake and b.state is BoardState.ENABLED and self.report is not None:
+            if b.state is BoardState.ENABLED and self.report is not None:
                 torque = max(-cfg.effort_limit, min(cfg.effort_limit, self.report.effort))
             self.hold = (cfg.has_brake, torque)
-        held = 'braked' if cfg.has_brake else f'holding {self.hold[1]:.4g} N*m'
-        b.inject_fault(f'{cfg.joint_name}: {reason} ({held} until reset)')
+        held = f'holding {self.hold[1]:.4g} N*m' + (', braked' if cfg.has_brake else '')
+        b.inject_fault(f'{reason} ({held} until reset)')
         b.silence_cause = reason
 
     def hold_drive(self, cycle: int) -> Drive:
@@ -373,7 +374,7 @@ class BoardCycle:
                   ('max_command_age_ms', f'{b.max_command_age * 1e3:.3f}'),
                   ('untrusted', self.untrusted or self.frames_untrusted),
                   ('hold', '' if self.hold is None else
-                   ('brake' if self.hold[0] else f'{self.hold[1]:.6g} N*m'))]
+                   f'{self.hold[1]:.6g} N*m' + (', brake' if self.hold[0] else ''))]
         if link.faults.active:
             values += [('injected_drops', str(link.dropped)),
                        ('injected_duplicates', str(link.duplicated)),

@@ -163,6 +163,7 @@ class JointBoardNode(Node):
         else:
             self.get_logger().warn(f'{self.joint_name}: {note}; holding until reset')
             self.core.trust_again(commands)
+            note = f'{self.board.fault_reason} [{note}: reset to drive again]'
         self.publish_diagnostics(self.board.fault_reason if check.refused else note)
         if drive is not None:
             self._send_drive(drive)
