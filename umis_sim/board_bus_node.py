@@ -7,6 +7,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
+from umis_msgs_py.trust import node_name
 from umis_sim.board_bus import BusSegment
 
 __all__ = ['BoardBus']
@@ -65,10 +66,13 @@ class BoardBus(Node):
 
     def check_trust(self):
         """The liveness timer's pass: every board lists its inputs' publishers again."""
-        counts = {t: sub.get_publisher_count() for t, sub in self.subs.items()}
-        for b in self.boards:
-            for topic, count in counts.items():
-                b.check_trust(topic, count, force=True)
+        for topic, sub in self.subs.items():
+            count = sub.get_publisher_count()
+            if count <= 0:
+                continue
+            names = [node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)]
+            for b in self.boards:
+                b.check_trust(topic, count, force=True, listing=lambda: names)
 
     def report(self, axis, position, velocity, effort):
         self.segment.report(axis, position, velocity, effort)

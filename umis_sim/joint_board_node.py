@@ -144,12 +144,13 @@ class JointBoardNode(Node):
         if drive is not None:
             self._send_drive(drive)
 
-    def check_trust(self, topic: str, count: int, force: bool = False):
+    def check_trust(self, topic: str, count: int, force: bool = False, listing=None):
         """The topic's publishers against the graph's (umis_msgs_py.trust): the full list only
-        when the count changed (or ``force``); a change is logged and reported."""
+        when the count changed (or ``force``; ``listing``: the bus's, made once for all boards);
+        a change is logged and reported."""
         check = self.trust[topic]
-        note = check.update(count, lambda: [node_name(i.node_namespace, i.node_name)
-                                            for i in self.get_publishers_info_by_topic(topic)], force)
+        note = check.update(count, listing or (lambda: [node_name(i.node_namespace, i.node_name)
+                                                        for i in self.get_publishers_info_by_topic(topic)]), force)
         if note is None:
             return
         commands = topic == topics.EFFORT_COMMAND
