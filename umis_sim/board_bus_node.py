@@ -6,6 +6,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from umis_msgs_py import topics
+from umis_msgs_py.liveness import CHECK_PERIOD
+from umis_msgs_py.trust import node_name
 from umis_sim.board_bus import BusSegment
 
 __all__ = ['BoardBus']
@@ -32,15 +34,21 @@ class BoardBus(Node):
             MultiArrayDimension(label='brake, efforts', size=periods + 1, stride=periods + 1)]
         self.pub_state = self.create_publisher(JointState, topics.BOARDS_STATE, topics.CONTROL_QOS)
         self.pub_drive = self.create_publisher(Float64MultiArray, topics.BOARDS_DRIVE, topics.CONTROL_QOS)
-        if drive_sink is None:
-            self.create_subscription(JointState, topics.PLANT_FRAME, self.on_frame, topics.CONTROL_QOS)
-        self.create_subscription(JointState, topics.EFFORT_COMMAND, self.on_command, topics.CONTROL_QOS)
+        # the frame wired by a call (drive_sink): no frame topic to trust
+        wired = drive_sink is not None
+        self.subs = {t: self.create_subscription(JointState, t, cb, topics.CONTROL_QOS)
+                     for t, cb in ((topics.PLANT_FRAME, self.on_frame), (topics.EFFORT_COMMAND, self.on_command))
+                     if not (wired and t == topics.PLANT_FRAME)}
+        self.create_timer(CHECK_PERIOD, self.check_trust)
 
     def on_frame(self, msg):
+        # once for all boards; wired to the plant (a call, no topic): -1, nothing to check
+        sub = self.subs.get(topics.PLANT_FRAME)
+        publishers = sub.get_publisher_count() if sub is not None else -1
         self.segment.begin_frame()
         try:
             for b in self.boards:
-                b.on_frame(msg)
+                b.on_frame(msg, publishers)
         finally:
             reports, drive = self.segment.end_frame()
         if reports is not None:
@@ -52,9 +60,19 @@ class BoardBus(Node):
         self._publish_drive(drive)
 
     def on_command(self, msg):
-        publishers = self.count_publishers(topics.EFFORT_COMMAND)    # once for every board
+        publishers = self.subs[topics.EFFORT_COMMAND].get_publisher_count()  # once for all boards
         for b in self.boards:
             b.on_command(msg, publishers)
+
+    def check_trust(self):
+        """The liveness timer's pass: every board lists its inputs' publishers again."""
+        for topic, sub in self.subs.items():
+            count = sub.get_publisher_count()
+            if count <= 0:
+                continue
+            names = [node_name(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(topic)]
+            for b in self.boards:
+                b.check_trust(topic, count, force=True, listing=lambda: names)
 
     def report(self, axis, position, velocity, effort):
         self.segment.report(axis, position, velocity, effort)
