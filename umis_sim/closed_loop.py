@@ -16,8 +16,9 @@ import numpy as np
 from umis_control.control import ReferenceSample, build_law
 from umis_control.control.cycle import ControllerCycle
 from umis_control.control.supervisor import Tolerances
+from umis_control.control.tool_point import ToolPoint
 from umis_control.model.payload import with_payload
-from umis_control.model import RobotDescription, gravity_torque, tool_pose
+from umis_control.model import RobotDescription, gravity_torque
 from umis_control.model.kinematics import tool_poses
 from umis_control.model.robot import RobotModel
 from umis_control.trajectory import Trajectory
@@ -93,7 +94,7 @@ def run_closed_loop(description: RobotDescription, trajectory: Trajectory, *,
             period=period, max_data_age=description.control.max_data_age, lockstep=True,
             tolerances=Tolerances.from_settings(description.control),
             encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
-            tool_position=lambda q: tool_pose(model, q)[:3, 3],
+            tool_position=ToolPoint(model),    # tool_pose(model, q)[:3, 3], compiled
             gravity=lambda q: gravity_torque(model, q))
         period_ns = int(round(period * 1e9))
         end_ns = int(round(start_time / period)) * period_ns + int(round(trajectory.duration * 1e9))

@@ -17,6 +17,7 @@ from umis_msgs_py.parameters import MODES, Parameter, ParameterSchema
 from . import FRICTION_COMPENSATIONS, GAINS, LAWS, Event, FrictionVelocity, Mode, build_law, choice_values
 from .cycle import ControllerCycle
 from .supervisor import Tolerances
+from .tool_point import ToolPoint
 
 __all__ = ['CONTROLLER_PARAMETERS', 'Controller', 'build_controller', 'status_report']
 
@@ -73,13 +74,15 @@ def build_controller(p, description) -> Controller:
     warm.torque(q0, zero, q0, zero, zero)
     tool_pose(model, q0)
     gravity_torque(model, q0)
+    tool_point = ToolPoint(model)               # tool_pose(model, q)[:3, 3], compiled
+    tool_point(q0)
+    tool_point.pose(q0)
     cycle = ControllerCycle(
         model, make_law, period=period,
         max_data_age=p.max_data_age or description.control.max_data_age,
         lockstep=p.mode == 'lockstep', tolerances=Tolerances.from_settings(description.control),
         encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
-        tool_position=lambda x: tool_pose(model, x)[:3, 3],
-        gravity=lambda x: gravity_torque(model, x))
+        tool_position=tool_point, gravity=lambda x: gravity_torque(model, x))
     return Controller(cycle, model, int(round(description.control.rate)),
                       f'{p.law} ({p.gains} gains, friction compensation {p.friction_compensation}) '
                       f'at {description.control.rate:g} Hz')

@@ -31,6 +31,7 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
+from . import _cycle_kernels as kernels
 from .plausibility import EncoderCheck
 from .supervisor import CycleResult, ReferenceSample, Supervisor, Tolerances
 
@@ -100,6 +101,12 @@ class ControllerCycle:
         self.idle_instants = set()              # stamps the stream covered with "no move"
         self.refused_moves = {}                 # stamp ns -> the move id of a refused sample
         self.goal_ids = {}                      # move id (its start, ns) -> the client's goal id
+        # the report's bounds as floats (the fast test of report_problem's)
+        self._report_low = [float(x - REPORT_MARGIN) for x in self.lower]
+        self._report_high = [float(x + REPORT_MARGIN) for x in self.upper]
+        self._lower = np.ascontiguousarray(self.lower, dtype=float)
+        self._upper = np.ascontiguousarray(self.upper, dtype=float)
+        self._vlim = np.ascontiguousarray(self.velocity_limits, dtype=float)
 
     # --- inputs ------------------------------------------------------------------------
     def report_problem(self, axis, q: float, qd: float) -> str:
@@ -123,9 +130,15 @@ class ControllerCycle:
         if t <= self.last_cycle_ns:
             return []
         entry = self.reports.setdefault(t, {})
+        low, high, dof = self._report_low, self._report_high, self.dof
         for axis, q, qd in reports:
             q, qd = float(q), float(qd)
-            problem = self.report_problem(axis, q, qd)
+            # report_problem's tests, inlined for the usual case (NaN fails them all)
+            if (type(axis) is int and 1 <= axis <= dof and low[axis - 1] <= q <= high[axis - 1]
+                    and -REPORT_MAX_VELOCITY <= qd <= REPORT_MAX_VELOCITY):
+                problem = ''
+            else:
+                problem = self.report_problem(axis, q, qd)
             if problem:
                 self.rejected_reports += 1
                 self.notes.append(('warn', f't = {t * 1e-9:.4f} s: refused: {problem}'))
@@ -138,7 +151,36 @@ class ControllerCycle:
 
     def reference_problem(self, sample: ReferenceSample) -> str:
         """Why a reference sample cannot be followed ('' if it can): finite, within the stops,
-        within the velocity limits, a move that ends at or after the sample."""
+        within the velocity limits, a move that ends at or after the sample, no faster from
+        where it starts than the limits allow. One compiled test
+        (``_cycle_kernels.reference_ok``); :meth:`reference_problem_reference` says why."""
+        n = self.dof
+        x, v, a = sample.q, sample.qd, sample.qdd
+        if not all(type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (n,)
+                   for y in (x, v, a)) or not (isinstance(sample.time, float)
+                                               and isinstance(sample.end_time, float)):
+            return self.reference_problem_reference(sample)
+        prev = self.last_reference
+        if prev is not None and prev.move_id == sample.move_id:
+            if sample.time <= prev.time:
+                origin, dt = None, 0.0          # an instant already seen: no rate to check
+            else:
+                origin, dt = prev.q, sample.time - prev.time
+        elif self.supervisor is not None and self.supervisor.hold_position is not None:
+            origin, dt = self.supervisor.hold_position, self.period
+        else:
+            origin, dt = None, 0.0
+        if origin is not None and not (type(origin) is np.ndarray and origin.dtype == np.float64
+                                       and origin.shape == (n,)):
+            return self.reference_problem_reference(sample)
+        if kernels.reference_ok(x, v, a, sample.end_time, sample.time, self._lower, self._upper,
+                                self._vlim, x if origin is None else origin, dt,
+                                origin is not None):
+            return ''
+        return self.reference_problem_reference(sample)
+
+    def reference_problem_reference(self, sample: ReferenceSample) -> str:
+        """:meth:`reference_problem` in numpy, the words of each problem (the reference)."""
         if not all(np.isfinite(x).all() and np.shape(x) == (self.dof,)
                    for x in (sample.q, sample.qd, sample.qdd)):
             return f'reference at t = {sample.time:.4f} s: expected {self.dof} finite values each'
@@ -347,11 +389,15 @@ class ControllerCycle:
             self.supervisor = Supervisor(self.make_law(q), self.gravity, self.tolerances,
                                          self.tool_position)
         problems = [problem] if problem else []
-        problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
+        if self.lost_boards:
+            problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]
         problems += stale
-        problems += [f'joint_board_{a} encoder implausible for {self.encoder_check.max_implausible} '
-                     'cycles in a row' for a in self.encoder_check.failing()]
-        problems += [f'joint_board_{a} in fault: {r}' for a, r in sorted(self.faults.items())]
+        failing = self.encoder_check.failing()
+        if failing:
+            problems += [f'joint_board_{a} encoder implausible for {self.encoder_check.max_implausible} '
+                         'cycles in a row' for a in failing]
+        if self.faults:
+            problems += [f'joint_board_{a} in fault: {r}' for a, r in sorted(self.faults.items())]
         reference = self.references.pop(t, None)
         for old in [k for k in self.references if k < t]:
             del self.references[old]

@@ -20,6 +20,7 @@ import numpy as np
 
 from umis_control.model import DynamicsWorkspace, RobotModel, mass_matrix
 
+from . import _cycle_kernels as kernels
 from .choices import FrictionCompensation, FrictionVelocity, choice_values, parse_choice
 from .gains import Gains, gains_from_settings, response_time_factor, response_time_pid_gains
 from .registry import LawOptions, register_law
@@ -28,6 +29,15 @@ __all__ = ['FRICTION_COMPENSATIONS', 'ControlLaw', 'ComputedTorque', 'ComputedTo
            'IndependentPID']
 
 FRICTION_COMPENSATIONS = choice_values(FrictionCompensation)
+_FLOAT = np.dtype(float)
+
+
+def _vectors(n: int, *xs) -> bool:
+    """All of ``xs`` are float arrays of shape (n,): what the compiled laws take as they are."""
+    for x in xs:
+        if type(x) is not np.ndarray or x.dtype != _FLOAT or x.shape != (n,):
+            return False
+    return True
 
 
 class ControlLaw:
@@ -36,8 +46,13 @@ class ControlLaw:
     A law is a subclass with a ``name``, ``torque(q, qd, q_d, qd_d, qdd_d)`` and a class
     method ``build(model, options: LawOptions)``; ``@register_law`` makes it a choice of
     build_law, the controller node and the CLI.
+
+    ``compiled`` (the laws here): ``torque`` is one compiled call
+    (:mod:`._cycle_kernels`), equal bit for bit to ``torque_reference``, the numpy code it
+    replaces (the reference the tests compare it with); False: ``torque`` is the reference.
     """
     name = 'law'
+    compiled = False
 
     @classmethod
     def build(cls, model: RobotModel, options: LawOptions) -> 'ControlLaw':
@@ -52,6 +67,18 @@ class ControlLaw:
         self.integral_limit = np.broadcast_to(np.asarray(integral_limit, dtype=float),
                                               (model.dof,)).copy()
         self.saturated = np.zeros(model.dof, dtype=bool)
+        self._raw = np.zeros(model.dof)              # the last unsaturated output (anti-windup)
+
+    def _parameter_table(self, scale=None) -> np.ndarray:
+        """The compiled law's constants, one row each (rows named in _cycle_kernels)."""
+        m, g = self.model, self.gains
+        k = m.friction_coefficients
+        rows = [m.alpha, m.a, m.d, m.mass, g.kp, g.kv, g.ki, self.integral_limit, self.limits,
+                k[:, 0], k[:, 1], k[:, 2], k[:, 3], np.ones(m.dof) if scale is None else scale]
+        table = np.empty((kernels.LAW_ROWS, m.dof))
+        for i, row in enumerate(rows):
+            table[i] = np.broadcast_to(np.asarray(row, dtype=float), (m.dof,))
+        return table
 
     def reset(self):
         self.integral[:] = 0.0
@@ -62,7 +89,7 @@ class ControlLaw:
         if not np.any(ki):
             return np.zeros_like(e)
         # anti-windup: no integration while saturated and the error pushes further out
-        grow = ~(self.saturated & (np.sign(e) == np.sign(self._last_raw)))
+        grow = ~(self.saturated & (np.sign(e) == np.sign(self._raw)))
         self.integral = np.where(grow, self.integral + e * self.period, self.integral)
         with np.errstate(invalid='ignore', divide='ignore'):
             bound = np.where(ki > 0, self.integral_limit / (ki * scale), np.inf)
@@ -70,11 +97,10 @@ class ControlLaw:
         return ki * self.integral
 
     def _saturate(self, tau: np.ndarray) -> np.ndarray:
-        self._last_raw = tau
+        self._raw = tau
         self.saturated = np.abs(tau) > self.limits
         return np.clip(tau, -self.limits, self.limits)
 
-    _last_raw = np.zeros(1)
 
 
 @register_law
@@ -97,6 +123,14 @@ class ComputedTorque(ControlLaw):
         self._friction_from_desired = self.friction_velocity is FrictionVelocity.DESIRED
         self._ones = np.ones(model.dof)
         self._zeros = np.zeros(model.dof)
+        # the compiled law (a standard serial chain: the Newton-Euler kernel inlined)
+        self.compiled = model.is_standard_serial
+        self._table = self._parameter_table()
+        self._com, self._inertia = model.center_of_mass, model.inertia
+        self._has_ki = bool(np.any(gains.ki))
+        self._friction_code = {FrictionCompensation.NONE: kernels.FRICTION_NONE,
+                               FrictionCompensation.COULOMB: kernels.FRICTION_COULOMB,
+                               FrictionCompensation.FULL: kernels.FRICTION_FULL}[self.friction]
 
     @classmethod
     def build(cls, model: RobotModel, options: LawOptions) -> 'ComputedTorque':
@@ -112,6 +146,16 @@ class ComputedTorque(ControlLaw):
         return self._dynamics.friction_torque(qd, viscous=self._friction_viscous)
 
     def torque(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        """tau (N*m), saturated (a new array)."""
+        if not (self.compiled and _vectors(self.model.dof, q, qd, q_d, qd_d, qdd_d)):
+            return self.torque_reference(q, qd, q_d, qd_d, qdd_d)
+        return kernels.computed_torque(
+            self._table, self._com, self._inertia, self._dynamics.gravity_base_acceleration,
+            self._has_ki, self._friction_code, self._friction_from_desired, self.period,
+            self.integral, self.saturated, self._raw, q, qd, q_d, qd_d, qdd_d)
+
+    def torque_reference(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        """The law in numpy (the reference of the compiled ``torque``)."""
         g = self.gains
         e = q_d - q                                                              # (7.6)
         tau_prime = qdd_d + g.kv * (qd_d - qd) + g.kp * e                         # (7.7)
@@ -168,6 +212,10 @@ class IndependentPID(ControlLaw):
             a = response_time_factor(2) / float(velocity_response_time)
             self.velocity_kv, self.velocity_ki = 2.0 * a, a * a
         self.velocity_integral = np.zeros(model.dof)        # int (position_gain e - qd) dt (rad)
+        # compiled: the PID (one call, _cycle_kernels.independent_pid); the cascade is numpy
+        self.compiled = self.position_gain == 0
+        self._table = self._parameter_table(self.inertia)
+        self._has_ki = bool(np.any(gains.ki))
 
     def reset(self):
         super().reset()
@@ -194,7 +242,7 @@ class IndependentPID(ControlLaw):
 
     def _cascade_torque(self, q, qd, q_d) -> np.ndarray:
         ev = self.position_gain * (q_d - q) - qd                  # the velocity loop's error
-        grow = ~(self.saturated & (np.sign(ev) == np.sign(self._last_raw)))    # anti-windup
+        grow = ~(self.saturated & (np.sign(ev) == np.sign(self._raw)))    # anti-windup
         vi = np.where(grow, self.velocity_integral + ev * self.period, self.velocity_integral)
         # the drive's integrator carries the holding torque: clamped at the axis's torque
         # limit (the PID variant's integral_limit, an acceleration, would not hold the wrist)
@@ -203,6 +251,13 @@ class IndependentPID(ControlLaw):
         return self._saturate(self.inertia * (self.velocity_kv * ev + self.velocity_ki * self.velocity_integral))
 
     def torque(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        if not (self.compiled and _vectors(self.model.dof, q, qd, q_d, qd_d)):
+            return self.torque_reference(q, qd, q_d, qd_d, qdd_d)
+        return kernels.independent_pid(self._table, self._has_ki, self.period, self.integral,
+                                       self.saturated, self._raw, q, qd, q_d, qd_d)
+
+    def torque_reference(self, q, qd, q_d, qd_d, qdd_d) -> np.ndarray:
+        """The law in numpy (the reference of the compiled ``torque``), and the cascade."""
         if self.position_gain > 0:
             return self._cascade_torque(q, qd, q_d)
         g = self.gains

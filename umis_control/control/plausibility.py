@@ -5,10 +5,16 @@ in one 2.5 ms cycle, and a velocity estimate far beyond the joint's limit. Such 
 not used: the joint's position is extrapolated from the last good sample and its velocity
 kept; the sample is counted and reported. The same problem for ``max_implausible`` cycles in
 a row is not a glitch but a failing encoder: it stops the move.
+
+``filter`` is one compiled call (:mod:`._cycle_kernels`); ``filter_reference`` is the numpy
+code it replaces, equal bit for bit (the tests compare them); ``compiled = False`` makes
+``filter`` the reference.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from . import _cycle_kernels as kernels
 
 __all__ = ['EncoderCheck']
 
@@ -26,8 +32,35 @@ class EncoderCheck:
         self._last = None               # (q, qd) of the last good (or repaired) sample
         self.run = np.zeros_like(self.vmax, dtype=int)
         self.rejected = np.zeros_like(self.vmax, dtype=int)
+        self.compiled = True
+        self._failing = 0               # axes implausible max_implausible cycles in a row
 
     def filter(self, q, qd, dt=None):
+        """(q, qd) to use (new arrays), and the axes (1-based) whose sample was implausible
+        this cycle; as :meth:`filter_reference`."""
+        if not self.compiled:
+            return self.filter_reference(q, qd, dt)
+        q_in = np.asarray(q, dtype=float)
+        qd_in = np.asarray(qd, dtype=float)
+        n = self.vmax.shape[0]
+        if q_in.shape != (n,) or qd_in.shape != (n,):
+            return self.filter_reference(q, qd, dt)
+        q_out, qd_out, bad = np.empty(n), np.empty(n), np.empty(n, dtype=bool)
+        last = self._last
+        if last is None:
+            q_prev = qd_prev = q_out
+            span = self.period
+        else:
+            q_prev, qd_prev = last
+            span = self.period if dt is None else max(dt, self.period)
+        n_bad, self._failing = kernels.encoder_filter(
+            q_in, qd_in, q_prev, qd_prev, last is not None, span, dt is None, self.step_limit,
+            self.factor, self.vmax, self.margin, self.rate_limit, self.run, self.rejected,
+            self.max_implausible, q_out, qd_out, bad)
+        self._last = (q_out, qd_out)
+        return q_out, qd_out, ([int(a) + 1 for a in np.flatnonzero(bad)] if n_bad else [])
+
+    def filter_reference(self, q, qd, dt=None):
         """(q, qd) to use, and the axes (1-based) whose sample was implausible this cycle.
         ``dt`` (s): time since the last sample, when it is not one period (real time can skip
         an instant); the step the arm may make grows with it."""
@@ -50,4 +83,6 @@ class EncoderCheck:
 
     def failing(self) -> list:
         """Axes implausible for ``max_implausible`` cycles in a row."""
+        if self.compiled and not self._failing:
+            return []
         return [int(a) + 1 for a in np.flatnonzero(self.run >= self.max_implausible)]

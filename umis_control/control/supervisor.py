@@ -31,7 +31,9 @@ from typing import Optional
 
 import numpy as np
 
+from . import _cycle_kernels as kernels
 from .laws import ControlLaw, IndependentPID
+from .tool_point import ToolPoint
 
 __all__ = ['ReferenceSample', 'CycleResult', 'Supervisor', 'Tolerances', 'Mode', 'Event']
 
@@ -141,12 +143,43 @@ class Supervisor:
         # its samples: bookkeeping for the status, never an input of the law
         self.move_max_error: Optional[np.ndarray] = None
         self.move_max_tool = float('nan')
+        # the path check in one compiled call (_path_violation_reference is its reference):
+        # with no tool check, or the model's own tool point (ToolPoint)
+        self.compiled = tool_position is None or (isinstance(tool_position, ToolPoint)
+                                                  and tool_position.compiled)
+        none = np.zeros(0)
+        self._path_tol = tolerances.path if tolerances.path is not None else none
+        if isinstance(tool_position, ToolPoint):
+            frames = tool_position.frames.shape           # the supervisor's own scratch
+            self._tool_arrays = tool_position.arrays + (np.zeros(frames), np.zeros(frames))
+        else:
+            self._tool_arrays = (none, none, none, np.zeros((4, 4)), np.zeros((2, 4, 4)),
+                                 np.zeros((2, 4, 4)))
 
     def _start_hold(self, q):
         self._hold_anchor = np.array(q, dtype=float)
         self._drifting = False
 
     def _path_violation(self, q, q_d) -> str:
+        """Why the move is off its path ('' if not); the move's largest errors updated."""
+        mme = self.move_max_error
+        if not (self.compiled and type(mme) is np.ndarray and mme.shape == q.shape
+                and q_d.shape == q.shape and mme.dtype == np.float64
+                and (self.tolerances.path is None or self._path_tol.shape == q.shape)):
+            return self._path_violation_reference(q, q_d)
+        tol = self.tolerances
+        beyond, deviation = kernels.path_check(q, q_d, mme, self._path_tol,
+                                               tol.path is not None, self._tool is not None,
+                                               *self._tool_arrays)
+        text = _beyond(q_d - q, tol.path, 'path error') if beyond else ''
+        if self._tool is not None:
+            self.move_max_tool = max(self.move_max_tool, deviation)
+            if not text and tol.tool > 0 and deviation > tol.tool:
+                text = f'tool deviation {deviation:.4g} m > {tol.tool:.4g} m'
+        return text
+
+    def _path_violation_reference(self, q, q_d) -> str:
+        """The numpy path check (the reference of :meth:`_path_violation`)."""
         tol = self.tolerances
         error = q_d - q
         self.move_max_error = np.maximum(self.move_max_error, np.abs(error))
