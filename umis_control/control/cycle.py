@@ -65,9 +65,11 @@ class CycleOutput:
 class ControllerCycle:
     def __init__(self, model, make_law: Callable, *, period: float, max_data_age: float,
                  lockstep: bool = True, tolerances: Tolerances = Tolerances(),
-                 encoder_resolution=None, tool_position=None, gravity=None):
+                 encoder_resolution=None, tool_position=None, gravity=None, compiled: bool = True):
         """``make_law(q_start)``: the control law, built on the first complete set of reports
-        (the independent PID scales by the inertia there)."""
+        (the independent PID scales by the inertia there). ``compiled`` False: every step in
+        its numpy reference (the compiled kernels' reference, for the tests)."""
+        self.compiled = compiled
         self.dof = model.dof
         self.make_law = make_law
         self.period = period
@@ -78,6 +80,7 @@ class ControllerCycle:
         self.gravity = gravity
         resolution = encoder_resolution if encoder_resolution is not None else np.zeros(self.dof)
         self.encoder_check = EncoderCheck(model.velocity_limits, period, resolution)
+        self.encoder_check.compiled = compiled
         self.supervisor: Optional[Supervisor] = None
         self.stream_covered_ns = -1             # the reference stream's latest instant
         self.stream_alive = False               # lockstep waits for the stream once it has spoken
@@ -134,7 +137,7 @@ class ControllerCycle:
         for axis, q, qd in reports:
             q, qd = float(q), float(qd)
             # report_problem's tests, inlined for the usual case (NaN fails them all)
-            if (type(axis) is int and 1 <= axis <= dof and low[axis - 1] <= q <= high[axis - 1]
+            if (self.compiled and type(axis) is int and 1 <= axis <= dof and low[axis - 1] <= q <= high[axis - 1]
                     and -REPORT_MAX_VELOCITY <= qd <= REPORT_MAX_VELOCITY):
                 problem = ''
             else:
@@ -156,7 +159,7 @@ class ControllerCycle:
         (``_cycle_kernels.reference_ok``); :meth:`reference_problem_reference` says why."""
         n = self.dof
         x, v, a = sample.q, sample.qd, sample.qdd
-        if not all(type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (n,)
+        if not self.compiled or not all(type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (n,)
                    for y in (x, v, a)) or not (isinstance(sample.time, float)
                                                and isinstance(sample.end_time, float)):
             return self.reference_problem_reference(sample)
@@ -387,7 +390,7 @@ class ControllerCycle:
                                        '(encoder glitch?): not used, extrapolated from the last good one'))
         if self.supervisor is None:
             self.supervisor = Supervisor(self.make_law(q), self.gravity, self.tolerances,
-                                         self.tool_position)
+                                         self.tool_position, compiled=self.compiled)
         problems = [problem] if problem else []
         if self.lost_boards:
             problems += [f'joint_board_{a} lost: {why}' for a, why in sorted(self.lost_boards.items())]

@@ -123,8 +123,11 @@ def _event(kind: Event, reason: str = '') -> tuple:
 
 class Supervisor:
     def __init__(self, law: ControlLaw, gravity_torque=None, tolerances: Tolerances = Tolerances(),
-                 tool_position=None):
+                 tool_position=None, compiled: bool = True):
+        """``compiled`` False: the numpy reference of every compiled step (the law's too)."""
         self.law = law
+        if not compiled and hasattr(law, 'compiled'):
+            law.compiled = False
         self.mode = Mode.WAITING
         self.hold_position: Optional[np.ndarray] = None
         self.move_id = ''
@@ -145,8 +148,8 @@ class Supervisor:
         self.move_max_tool = float('nan')
         # the path check in one compiled call (_path_violation_reference is its reference):
         # with no tool check, or the model's own tool point (ToolPoint)
-        self.compiled = tool_position is None or (isinstance(tool_position, ToolPoint)
-                                                  and tool_position.compiled)
+        self.compiled = compiled and (tool_position is None or (
+            isinstance(tool_position, ToolPoint) and tool_position.compiled))
         none = np.zeros(0)
         self._path_tol = tolerances.path if tolerances.path is not None else none
         if isinstance(tool_position, ToolPoint):
