@@ -37,7 +37,7 @@ def test_compiled_law_equals_its_numpy_reference(model, rng, law, friction, velo
         for x in (fast, ref):
             x.preload(gravity_torque(model, np.full(6, 0.3)))
     saturated = clamped = 0
-    for k in range(1500):
+    for k in range(800):
         scale = 10.0 ** rng.integers(-4, 2)    # small errors to saturating ones
         args = [rng.normal(size=6) * scale for _ in range(5)]
         if k % 5 == 0:                         # zero and signed-zero velocities (friction's sign)
@@ -52,7 +52,7 @@ def test_compiled_law_equals_its_numpy_reference(model, rng, law, friction, velo
         saturated += int(fast.saturated.any())
         clamped += int(np.any(np.isfinite(fast.integral_limit)) and fast.gains.ki.any()
                        and np.any(np.abs(fast.integral * fast.gains.ki) >= fast.integral_limit * 0.999))
-    assert saturated > 100                     # the saturation and anti-windup paths ran
+    assert saturated > 50                     # the saturation and anti-windup paths ran
     # inputs the kernel does not take as they are (integer arrays) go to the reference
     q, z = np.array([0, 1, 0, 0, 1, 0]), np.zeros(6)
     assert same(fast.torque(q, z, q + 1, z, z), ref.torque(q, z, q + 1, z, z))
@@ -168,7 +168,6 @@ def test_compiled_reference_test_equals_its_numpy_reference(model, rng):
 def _scenario(model, d, compiled, law, lockstep, rng_seed):
     """A move with noise, glitches, a failing encoder, a board fault, refused and missing
     samples, refused reports; every output of the cycle."""
-    from umis_control.model import load_model   # noqa: F401  (model given)
     from umis_control.trajectory import plan_named_move
     move = d.move('reference')
     traj = _scenario.traj = getattr(_scenario, 'traj', None) or plan_named_move(

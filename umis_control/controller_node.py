@@ -11,6 +11,7 @@ peers and catch-up in order are the core's (``ControllerCycle``); this node tran
 """
 from __future__ import annotations
 
+import gc
 import sys
 
 import numpy as np
@@ -22,7 +23,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from umis_control.control import ReferenceSample
 from umis_control.control.controller_setup import CONTROLLER_PARAMETERS, build_controller, status_report
-from umis_control.model import DescriptionError, load_description, tool_pose
+from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import CHECK_PERIOD
 from umis_msgs_py.params import StartupError, declare_schema
@@ -43,6 +44,7 @@ class ControllerNode(Node):
         except (DescriptionError, ValueError, KeyError) as exc:
             raise StartupError(str(exc)) from None
         self.core, self.model = controller.cycle, controller.model
+        self.tool_point = self.core.tool_position          # tool_pose of the model, compiled
         self.status_every = controller.status_every
         self.dof, self.joint_names = self.model.dof, description.joint_names
         names = list(self.joint_names)
@@ -82,6 +84,10 @@ class ControllerNode(Node):
                                  topics.STATUS_QOS)
         self.create_timer(CHECK_PERIOD, self.check_liveness)
         self.get_logger().info(controller.summary)
+        # start-up's objects (numba, rclpy, the model) out of the collector's way: a full
+        # collection walks only what the cycles made, not them (the law's p99, issue 16)
+        gc.collect()
+        gc.freeze()
 
     def _warn(self, text: str):
         self.get_logger().warn(f'{text}; ignored', throttle_duration_sec=1.0)
@@ -247,7 +253,7 @@ class ControllerNode(Node):
             self.error_msg.velocity = result.error_rate.tolist()
             self.pub_error.publish(self.error_msg)
             self.tool_msg.header.stamp = stamp
-            topics.set_pose(self.tool_msg.pose, tool_pose(self.model, out.q))
+            topics.set_pose(self.tool_msg.pose, self.tool_point.pose(out.q))
             self.pub_tool.publish(self.tool_msg)
         if result.event or self.core.cycles % self.status_every == 1:
             self.report(result, out.t_ns)

@@ -19,7 +19,7 @@ from .cycle import ControllerCycle
 from .supervisor import Tolerances
 from .tool_point import ToolPoint
 
-__all__ = ['CONTROLLER_PARAMETERS', 'Controller', 'build_controller', 'status_report']
+__all__ = ['CONTROLLER_PARAMETERS', 'Controller', 'build_controller', 'status_report', 'warm_up']
 
 CONTROLLER_PARAMETERS = ParameterSchema(
     Parameter('config', '', 'robot description YAML (empty: the shipped UMIS file)'),
@@ -75,17 +75,33 @@ def build_controller(p, description) -> Controller:
     tool_pose(model, q0)
     gravity_torque(model, q0)
     tool_point = ToolPoint(model)               # tool_pose(model, q)[:3, 3], compiled
-    tool_point(q0)
     tool_point.pose(q0)
-    cycle = ControllerCycle(
-        model, make_law, period=period,
-        max_data_age=p.max_data_age or description.control.max_data_age,
-        lockstep=p.mode == 'lockstep', tolerances=Tolerances.from_settings(description.control),
-        encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
-        tool_position=tool_point, gravity=lambda x: gravity_torque(model, x))
+
+    def make_cycle():
+        return ControllerCycle(
+            model, make_law, period=period,
+            max_data_age=p.max_data_age or description.control.max_data_age,
+            lockstep=p.mode == 'lockstep', tolerances=Tolerances.from_settings(description.control),
+            encoder_resolution=[2 * np.pi / j.drive.encoder_counts_per_rev for j in description.joints],
+            tool_position=tool_point, gravity=lambda x: gravity_torque(model, x))
+    warm_up(make_cycle(), q0, period)           # the cycle's kernels too, on a throwaway copy
+    cycle = make_cycle()
     return Controller(cycle, model, int(round(description.control.rate)),
                       f'{p.law} ({p.gains} gains, friction compensation {p.friction_compensation}) '
                       f'at {description.control.rate:g} Hz')
+
+
+def warm_up(cycle: ControllerCycle, q0, period: float):
+    """Two cycles of a throwaway ``cycle`` holding at ``q0`` with a one-sample move: every
+    compiled step of the cycle is loaded (reference test, plausibility, path check, law)."""
+    from .supervisor import ReferenceSample
+    q0 = np.asarray(q0, dtype=float)
+    zero = np.zeros(q0.shape)
+    period_ns = int(round(period * 1e9))
+    for k in range(2):
+        t = k * period_ns
+        cycle.take_reference(t, ReferenceSample(t * 1e-9, q0.copy(), zero, zero, 2 * period, 'warm-up'))
+        cycle.take_reports(t, [(a + 1, float(x), 0.0) for a, x in enumerate(q0)])
 
 
 # the events that end a move: their status carries the move's largest errors

@@ -110,6 +110,7 @@ class ControllerCycle:
         self._lower = np.ascontiguousarray(self.lower, dtype=float)
         self._upper = np.ascontiguousarray(self.upper, dtype=float)
         self._vlim = np.ascontiguousarray(self.velocity_limits, dtype=float)
+        self._axes = range(1, self.dof + 1)
 
     # --- inputs ------------------------------------------------------------------------
     def report_problem(self, axis, q: float, qd: float) -> str:
@@ -137,7 +138,8 @@ class ControllerCycle:
         for axis, q, qd in reports:
             q, qd = float(q), float(qd)
             # report_problem's tests, inlined for the usual case (NaN fails them all)
-            if (self.compiled and type(axis) is int and 1 <= axis <= dof and low[axis - 1] <= q <= high[axis - 1]
+            if (self.compiled and type(axis) is int and 1 <= axis <= dof
+                    and low[axis - 1] <= q <= high[axis - 1]
                     and -REPORT_MAX_VELOCITY <= qd <= REPORT_MAX_VELOCITY):
                 problem = ''
             else:
@@ -363,15 +365,11 @@ class ControllerCycle:
         return [CycleOutput(self.last_cycle_ns, self.supervisor.hold_position, np.zeros(self.dof),
                             result, [], commanded=False)]
 
-    # --- the cycle itself ------------------------------------------------------------------
-    def run_cycle(self, t: int, problem: str = '') -> List[CycleOutput]:
-        self.pending = None
-        data = self.reports.pop(t, {})
-        for old in [k for k in self.reports if k < t]:
-            del self.reports[old]
+    def _gather(self, t: int, data: dict, stale: list):
+        """(q, qd) of instant ``t`` with a board's report missing: its last one (too old: a
+        line in ``stale``); (None, None) if a board never reported."""
         q = np.empty(self.dof)
         qd = np.empty(self.dof)
-        stale = []
         for axis in range(1, self.dof + 1):
             if axis in data:
                 q[axis - 1], qd[axis - 1] = data[axis]
@@ -381,7 +379,25 @@ class ControllerCycle:
                 if age > self.max_data_age and axis not in self.lost_boards:
                     stale.append(f'joint_board_{axis} data {age:.4f} s old (max {self.max_data_age:g} s)')
             else:
-                return []                # never heard of this board: nothing to control yet
+                return None, None        # never heard of this board: nothing to control yet
+        return q, qd
+
+    # --- the cycle itself ------------------------------------------------------------------
+    def run_cycle(self, t: int, problem: str = '') -> List[CycleOutput]:
+        self.pending = None
+        data = self.reports.pop(t, {})
+        if self.reports:
+            for old in [k for k in self.reports if k < t]:
+                del self.reports[old]
+        stale = []
+        if len(data) == self.dof:               # every board reported (the usual cycle)
+            values = [data[axis] for axis in self._axes]
+            q = np.array([x for x, _ in values])
+            qd = np.array([v for _, v in values])
+        else:
+            q, qd = self._gather(t, data, stale)
+            if q is None:
+                return []                # never heard of a board: nothing to control yet
         dt = (t - self.last_cycle_ns) * 1e-9 if self.last_cycle_ns >= 0 else None
         q, qd, implausible = self.encoder_check.filter(q, qd, dt)
         if implausible:

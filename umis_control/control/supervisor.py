@@ -255,7 +255,7 @@ class Supervisor:
         elif self.mode is Mode.STOPPED:
             self.mode, self.stop_reason, event = Mode.HOLDING, '', _event(Event.RECOVERED)
             self._start_hold(q)
-        zero = np.zeros_like(q)
+        zero = np.zeros(q.shape)
         if reference is not None and reference.move_id and reference.move_id == self.aborted_move:
             reference = None                   # the rest of an aborted move's stream
         tol = self.tolerances
