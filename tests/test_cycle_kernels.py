@@ -136,13 +136,17 @@ def _sample(t, q, qd, qdd, end, move='m'):
                            np.asarray(qdd, dtype=float), end, move)
 
 
-def test_compiled_reference_test_equals_its_numpy_reference(model, rng):
+@pytest.mark.parametrize('lockstep', (True, False))
+def test_compiled_reference_test_equals_its_numpy_reference(model, rng, lockstep):
     d = load_description()
 
     def core(compiled):
-        return ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned',
-                                                           PERIOD), period=PERIOD,
-                               max_data_age=d.control.max_data_age, compiled=compiled)
+        c = ControllerCycle(model, lambda q0: build_law(model, 'computed_torque', 'hand_tuned',
+                                                        PERIOD), period=PERIOD,
+                            max_data_age=d.control.max_data_age, lockstep=lockstep,
+                            compiled=compiled)
+        c.supervisor = Supervisor(build_law(model, 'computed_torque', 'hand_tuned', PERIOD))
+        return c
     fast, ref = core(True), core(False)
     lo, hi, v = model.lower_limits, model.upper_limits, model.velocity_limits
     problems = 0
@@ -154,11 +158,18 @@ def test_compiled_reference_test_equals_its_numpy_reference(model, rng):
             (q if k % 100 else qdd)[rng.integers(6)] = np.nan
         t = k * PERIOD
         end = t + rng.choice([-1.0, 1.0, np.inf, np.nan]) if k % 40 == 0 else t + 1.0
-        s = _sample(t, q, qd, qdd, end, 'm' if k % 7 else 'other')
+        # a move id: its start instant in ns (real time allows for its skipped first instants)
+        move = str(int(round((t - PERIOD * rng.integers(0, 60)) * 1e9))) if k % 7 else 'other'
+        s = _sample(t, q, qd, qdd, end, move)
+        hold = q + rng.normal(size=6) * 10.0 ** rng.integers(-4, 0)
+        for c in (fast, ref):
+            c.supervisor.hold_position = hold          # the origin of a move's first sample
         if k % 3 == 0:                                  # a previous sample of the move, near
             prev = _sample(t - PERIOD * rng.integers(0, 3), q + rng.normal(size=6) * 1e-3,
-                           qd, qdd, t + 1.0)
+                           qd, qdd, t + 1.0, move)
             fast.last_reference = ref.last_reference = prev
+        elif k % 3 == 1:
+            fast.last_reference = ref.last_reference = None
         a, b = fast.reference_problem(s), ref.reference_problem(s)
         assert a == b, (k, a, b)
         problems += bool(a)

@@ -52,6 +52,11 @@ def _move_start(move_id: str, fallback: float) -> float:
     return start if math.isfinite(start) and start <= fallback else fallback
 
 
+def _vector(x, n: int) -> bool:
+    """A float array of shape (n,): what the compiled reference test takes as it is."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,)
+
+
 @dataclass
 class CycleOutput:
     t_ns: int                    # the instant of the reports this cycle answers
@@ -161,28 +166,33 @@ class ControllerCycle:
         (``_cycle_kernels.reference_ok``); :meth:`reference_problem_reference` says why."""
         n = self.dof
         x, v, a = sample.q, sample.qd, sample.qdd
-        if not self.compiled or not all(type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (n,)
-                   for y in (x, v, a)) or not (isinstance(sample.time, float)
-                                               and isinstance(sample.end_time, float)):
+        if not (self.compiled and _vector(x, n) and _vector(v, n) and _vector(a, n)
+                and isinstance(sample.time, float) and isinstance(sample.end_time, float)):
             return self.reference_problem_reference(sample)
-        prev = self.last_reference
-        if prev is not None and prev.move_id == sample.move_id:
-            if sample.time <= prev.time:
-                origin, dt = None, 0.0          # an instant already seen: no rate to check
-            else:
-                origin, dt = prev.q, sample.time - prev.time
-        elif self.supervisor is not None and self.supervisor.hold_position is not None:
-            origin, dt = self.supervisor.hold_position, self.period
-        else:
-            origin, dt = None, 0.0
-        if origin is not None and not (type(origin) is np.ndarray and origin.dtype == np.float64
-                                       and origin.shape == (n,)):
+        origin, dt = self._rate_origin(sample)
+        if origin is not None and not _vector(origin, n):
             return self.reference_problem_reference(sample)
         if kernels.reference_ok(x, v, a, sample.end_time, sample.time, self._lower, self._upper,
                                 self._vlim, x if origin is None else origin, dt,
                                 origin is not None):
             return ''
         return self.reference_problem_reference(sample)
+
+    def _rate_origin(self, sample: ReferenceSample):
+        """(origin, dt): where a sample's move comes from and how long ago (s), for the rate
+        test of continuity; (None, 0.0): no rate to check."""
+        prev = self.last_reference
+        if prev is not None and prev.move_id == sample.move_id:
+            if sample.time <= prev.time:
+                return None, 0.0         # an instant already seen: no rate to check
+            return prev.q, sample.time - prev.time      # (real time may skip instants)
+        if self.supervisor is not None and self.supervisor.hold_position is not None:
+            origin, dt = self.supervisor.hold_position, self.period   # a move starts from it
+            if not self.lockstep:       # real time: the move's first instants may be skipped
+                skipped = sample.time - _move_start(sample.move_id, sample.time)
+                dt += min(skipped, MAX_SKIPPED_START * self.period)
+            return origin, dt
+        return None, 0.0
 
     def reference_problem_reference(self, sample: ReferenceSample) -> str:
         """:meth:`reference_problem` in numpy, the words of each problem (the reference)."""
@@ -201,17 +211,8 @@ class ControllerCycle:
             return f'reference at t = {sample.time:.4f} s: its move ends at {sample.end_time!r} s, before it'
         # continuous: from the previous sample (or the hold position a move starts from) no
         # faster than the velocity limits allow
-        prev = self.last_reference
-        if prev is not None and prev.move_id == sample.move_id:
-            if sample.time <= prev.time:
-                return ''                # an instant already seen: no rate to check
-            origin, dt = prev.q, sample.time - prev.time      # (real time may skip instants)
-        elif self.supervisor is not None and self.supervisor.hold_position is not None:
-            origin, dt = self.supervisor.hold_position, self.period   # a move starts from it
-            if not self.lockstep:       # real time: the move's first instants may be skipped
-                skipped = sample.time - _move_start(sample.move_id, sample.time)
-                dt += min(skipped, MAX_SKIPPED_START * self.period)
-        else:
+        origin, dt = self._rate_origin(sample)
+        if origin is None:
             return ''
         jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
         if jump.size:
