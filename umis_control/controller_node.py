@@ -11,7 +11,6 @@ peers and catch-up in order are the core's (``ControllerCycle``); this node tran
 """
 from __future__ import annotations
 
-import gc
 import sys
 
 import numpy as np
@@ -84,10 +83,6 @@ class ControllerNode(Node):
                                  topics.STATUS_QOS)
         self.create_timer(CHECK_PERIOD, self.check_liveness)
         self.get_logger().info(controller.summary)
-        # start-up's objects (numba, rclpy, the model) out of the collector's way: a full
-        # collection walks only what the cycles made, not them (the law's p99, issue 16)
-        gc.collect()
-        gc.freeze()
 
     def _warn(self, text: str):
         self.get_logger().warn(f'{text}; ignored', throttle_duration_sec=1.0)

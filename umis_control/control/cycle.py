@@ -24,6 +24,7 @@ replaced before the law sees them (umis_control.control.plausibility).
 """
 from __future__ import annotations
 
+import gc
 import math
 import time
 from dataclasses import dataclass
@@ -435,10 +436,17 @@ class ControllerCycle:
                   and self.tracking)
         if self.idle_instants:
             self.idle_instants = {k for k in self.idle_instants if k > t}
+        # no garbage collection inside the law's compute: one due now runs just after it
+        collecting = gc.isenabled()
+        gc.disable()
         started = time.perf_counter()
-        result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems), refused,
-                                       halted, refused_move)
-        self.compute_times.append(time.perf_counter() - started)
+        try:
+            result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems),
+                                           refused, halted, refused_move)
+        finally:
+            self.compute_times.append(time.perf_counter() - started)
+            if collecting:
+                gc.enable()
         if len(self.compute_times) > 100000:
             del self.compute_times[:50000]
         self.last_cycle_ns = t
