@@ -14,7 +14,8 @@
    The figure is the motion's (from the goal's acceptance to the end); the one counting the
    planning of the goal (about 0.6 s of wall time, during which lockstep sim time waits for
    the trajectory node) is printed beside it. And the controller node's own per-cycle
-   compute time from its log.
+   compute time from its log, in wall time and in the node thread's CPU time (their difference
+   is the time the node was preempted inside the law's compute).
 """
 import argparse
 import os
@@ -92,9 +93,10 @@ def main():
                 planning.setdefault(label, []).append(r['real_time_factor_with_planning'])
                 try:
                     with open(os.path.join(r['logs'], 'controller.log')) as f:
-                        m = re.search(r'control law ([0-9.]+) us median, ([0-9.]+) us p99', f.read())
+                        m = re.search(r'control law ([0-9.]+) us median, ([0-9.]+) us p99'
+                                      r'(?: \(thread CPU ([0-9.]+) us median, ([0-9.]+) us p99\))?', f.read())
                     if m:
-                        node_times.append((float(m.group(1)), float(m.group(2))))
+                        node_times.append(tuple(float(x) if x else float('nan') for x in m.groups()))
                 except OSError:
                     pass
     ref_rtf = statistics.median(medians[setups[0][0]])
@@ -106,7 +108,9 @@ def main():
               f'{statistics.median(planning[label]):.3f} counting the goal\'s planning (sim time waits for it)')
     if node_times:
         print(f'  controller node, law + supervisor per cycle: median {statistics.median(t[0] for t in node_times):.1f} us, '
-              f'p99 {statistics.median(t[1] for t in node_times):.1f} us')
+              f'p99 {statistics.median(t[1] for t in node_times):.1f} us (wall); the node thread\'s CPU time '
+              f'of the same: median {statistics.median(t[2] for t in node_times):.1f} us, '
+              f'p99 {statistics.median(t[3] for t in node_times):.1f} us (the difference: time preempted)')
 
 
 if __name__ == '__main__':

@@ -270,8 +270,10 @@ class ControllerNode(Node):
 def _log_compute_times(node: ControllerNode):
     if node.core.compute_times:
         ct = np.array(node.core.compute_times) * 1e6
+        cpu = np.array(node.core.compute_cpu_times) * 1e6    # without the time preempted
         node.get_logger().info(f'{node.core.cycles} cycles; control law {np.median(ct):.1f} us '
-                               f'median, {np.percentile(ct, 99):.1f} us p99')
+                               f'median, {np.percentile(ct, 99):.1f} us p99 (thread CPU '
+                               f'{np.median(cpu):.1f} us median, {np.percentile(cpu, 99):.1f} us p99)')
 
 
 def main(args=None):

@@ -99,7 +99,8 @@ class ControllerCycle:
         self.pending: Optional[int] = None      # an instant waiting for the reference stream
         self.last_cycle_ns = -1
         self.cycles = 0
-        self.compute_times = []
+        self.compute_times = []                 # s of wall time of each cycle's supervisor + law
+        self.compute_cpu_times = []             # s of this thread's CPU time of the same
         self.notes = []                         # (level, text) for the node's log
         self.lower, self.upper = model.lower_limits, model.upper_limits
         self.velocity_limits = model.velocity_limits
@@ -439,16 +440,19 @@ class ControllerCycle:
         # no garbage collection inside the law's compute: one due now runs just after it
         collecting = gc.isenabled()
         gc.disable()
+        cpu_started = time.thread_time()        # this thread's CPU: the compute without preemption
         started = time.perf_counter()
         try:
             result = self.supervisor.cycle(t * 1e-9, q, qd, reference, '; '.join(problems),
                                            refused, halted, refused_move)
         finally:
             self.compute_times.append(time.perf_counter() - started)
+            self.compute_cpu_times.append(time.thread_time() - cpu_started)
             if collecting:
                 gc.enable()
         if len(self.compute_times) > 100000:
             del self.compute_times[:50000]
+            del self.compute_cpu_times[:50000]
         self.last_cycle_ns = t
         self.cycles += 1
         if result.mode != 'tracking':
