@@ -253,3 +253,34 @@ def test_compiled_cycle_equals_its_numpy_reference_on_a_faulty_run(model, law, l
             events.add(str(ra.event_kind))
     assert {'started', 'stopped', 'recovered', 'aborted'} <= events, events
     assert any(o.implausible for o in fast)
+
+
+@pytest.mark.parametrize('law', LAWS)
+def test_compiled_tracked_cycle_equals_path_check_then_law(model, rng, law):
+    """The fused call (path check, then the law only within tolerances) against the
+    reference's two steps; violations leave the law's state untouched."""
+    tool = ToolPoint(model)
+    tol = Tolerances(path=np.full(6, 0.05), tool=0.02)
+    sups = []
+    for compiled in (True, False):
+        x = Supervisor(build_law(model, law, 'hand_tuned', PERIOD, q_start=np.full(6, 0.3)),
+                       tolerances=tol, tool_position=tool, compiled=compiled)
+        x.move_max_error, x.move_max_tool = np.zeros(6), 0.0
+        sups.append(x)
+    fast, ref = sups
+    assert fast._fused_law and fast.law.compiled and not ref.law.compiled
+    violations = 0
+    for k in range(1500):
+        q = rng.uniform(model.lower_limits, model.upper_limits)
+        q_d = q + rng.normal(size=6) * 10.0 ** rng.integers(-5, 0)
+        qd, qd_d, qdd_d = (rng.normal(size=6) for _ in range(3))
+        text, effort = fast._track(q, qd, q_d, qd_d, qdd_d)
+        want_text = ref._path_violation(q, q_d)
+        want = None if want_text else ref.law.torque(q, qd, q_d, qd_d, qdd_d)
+        assert text == want_text, k
+        assert (effort is None and want is None) or same(effort, want), k
+        assert same(fast.move_max_error, ref.move_max_error)
+        assert same(fast.move_max_tool, ref.move_max_tool)
+        assert same(fast.law.integral, ref.law.integral) and same(fast.law.saturated, ref.law.saturated)
+        violations += bool(text)
+    assert 100 < violations < 1400

@@ -237,3 +237,36 @@ def reference_ok(q, qd, qdd, end_time, time, lower, upper, vlim, origin, dt, has
             if abs(q[i] - origin[i]) > vlim[i] * dt * 1.5 + 1e-6:
                 return False
     return True
+
+
+@njit(**_OPTS)
+def track_computed_torque(q, q_d, move_max_error, path_tol, has_path, has_tool, tool_tol, alpha,
+                          a, d, tool, frames, frames_d, P, com, inertia, base_acc, has_ki,
+                          friction, from_desired, period, integral, saturated, last_raw, qd,
+                          qd_d, qdd_d):
+    """A tracked cycle in one call: :func:`path_check`, then, if the move is within its
+    tolerances (no joint beyond its path tolerance, the tool within ``tool_tol`` when > 0),
+    :func:`computed_torque` on the sample. Returns (beyond, deviation, violated, effort):
+    effort is empty when violated (the law did not run: the supervisor holds instead)."""
+    beyond, deviation = path_check(q, q_d, move_max_error, path_tol, has_path, has_tool, alpha,
+                                   a, d, tool, frames, frames_d)
+    violated = beyond or (has_tool and tool_tol > 0 and deviation > tool_tol)
+    if violated:
+        return beyond, deviation, violated, np.empty(0)
+    return beyond, deviation, violated, computed_torque(
+        P, com, inertia, base_acc, has_ki, friction, from_desired, period, integral, saturated,
+        last_raw, q, qd, q_d, qd_d, qdd_d)
+
+
+@njit(**_OPTS)
+def track_independent_pid(q, q_d, move_max_error, path_tol, has_path, has_tool, tool_tol, alpha,
+                          a, d, tool, frames, frames_d, P, has_ki, period, integral, saturated,
+                          last_raw, qd, qd_d):
+    """As :func:`track_computed_torque`, with :func:`independent_pid`."""
+    beyond, deviation = path_check(q, q_d, move_max_error, path_tol, has_path, has_tool, alpha,
+                                   a, d, tool, frames, frames_d)
+    violated = beyond or (has_tool and tool_tol > 0 and deviation > tool_tol)
+    if violated:
+        return beyond, deviation, violated, np.empty(0)
+    return beyond, deviation, violated, independent_pid(P, has_ki, period, integral, saturated,
+                                                        last_raw, q, qd, q_d, qd_d)

@@ -32,7 +32,7 @@ from typing import Optional
 import numpy as np
 
 from . import _cycle_kernels as kernels
-from .laws import ControlLaw, IndependentPID
+from .laws import ComputedTorque, ControlLaw, IndependentPID, _vectors
 from .tool_point import ToolPoint
 
 __all__ = ['ReferenceSample', 'CycleResult', 'Supervisor', 'Tolerances', 'Mode', 'Event']
@@ -150,6 +150,12 @@ class Supervisor:
         # with no tool check, or the model's own tool point (ToolPoint)
         self.compiled = compiled and (tool_position is None or (
             isinstance(tool_position, ToolPoint) and tool_position.compiled))
+        # the laws whose tracked cycle is one compiled call with the path check (their
+        # torque not overridden by a subclass)
+        self._fused_law = ('computed_torque' if isinstance(law, ComputedTorque)
+                           and type(law).torque is ComputedTorque.torque else
+                           'independent_pid' if isinstance(law, IndependentPID)
+                           and type(law).torque is IndependentPID.torque else '')
         none = np.zeros(0)
         self._path_tol = tolerances.path if tolerances.path is not None else none
         if isinstance(tool_position, ToolPoint):
@@ -162,6 +168,41 @@ class Supervisor:
     def _start_hold(self, q):
         self._hold_anchor = np.array(q, dtype=float)
         self._drifting = False
+
+    def _track(self, q, qd, q_d, qd_d, qdd_d):
+        """(violation, effort) of a tracked sample: :meth:`_path_violation`'s words, and the
+        law's output on the sample when the move is within its tolerances (None otherwise:
+        the law then runs on the hold). One compiled call for the laws of this package
+        (``_cycle_kernels.track_*``); the reference: ``_path_violation`` then ``law.torque``."""
+        law = self.law
+        kind = self._fused_law
+        mme = self.move_max_error
+        tol = self.tolerances
+        if not (kind and self.compiled and law.compiled and type(mme) is np.ndarray
+                and mme.dtype == np.float64 and mme.shape == q.shape
+                and _vectors(q.shape[0], q, qd, q_d, qd_d, qdd_d)
+                and (tol.path is None or self._path_tol.shape == q.shape)):
+            violation = self._path_violation(q, q_d)
+            return violation, None
+        has_tool = self._tool is not None
+        if kind == 'computed_torque':
+            beyond, deviation, violated, effort = kernels.track_computed_torque(
+                q, q_d, mme, self._path_tol, tol.path is not None, has_tool, float(tol.tool),
+                *self._tool_arrays, law._table, law._com, law._inertia,
+                law._dynamics.gravity_base_acceleration, law._has_ki, law._friction_code,
+                law._friction_from_desired, law.period, law.integral, law.saturated, law._raw,
+                qd, qd_d, qdd_d)
+        else:
+            beyond, deviation, violated, effort = kernels.track_independent_pid(
+                q, q_d, mme, self._path_tol, tol.path is not None, has_tool, float(tol.tool),
+                *self._tool_arrays, law._table, law._has_ki, law.period, law.integral,
+                law.saturated, law._raw, qd, qd_d)
+        text = _beyond(q_d - q, tol.path, 'path error') if beyond else ''
+        if has_tool:
+            self.move_max_tool = max(self.move_max_tool, deviation)
+            if not text and tol.tool > 0 and deviation > tol.tool:
+                text = f'tool deviation {deviation:.4g} m > {tol.tool:.4g} m'
+        return text, (None if violated else effort)
 
     def _path_violation(self, q, q_d) -> str:
         """Why the move is off its path ('' if not); the move's largest errors updated."""
@@ -224,6 +265,7 @@ class Supervisor:
         arm goes on holding."""
         q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
         event = ('', None, '')
+        effort = None                      # the law's output, when a tracked cycle computed it
         if refused and not problem and self.mode in (Mode.TRACKING, Mode.SETTLING):
             event = self._abort(q, f'reference refused: {refused}')
             reference = None
@@ -267,7 +309,7 @@ class Supervisor:
             self.mode, self.move_id = Mode.TRACKING, reference.move_id
             self._last_sample, self.missed_samples = reference, 0
             q_d, qd_d, qdd_d = reference.q, reference.qd, reference.qdd
-            violation = self._path_violation(q, np.asarray(q_d, dtype=float))
+            violation, effort = self._track(q, qd, np.asarray(q_d, dtype=float), qd_d, qdd_d)
             if violation:
                 event = self._abort(q, f'tolerance: {violation}')
                 q_d, qd_d, qdd_d = self.hold_position, zero, zero
@@ -306,7 +348,8 @@ class Supervisor:
                     event = _event(Event.DRIFTING, f'{drift} from where the hold began')
                 self._drifting = bool(drift)
             q_d, qd_d, qdd_d = self.hold_position, zero, zero
-        effort = self.law.torque(q, qd, q_d, qd_d, qdd_d)
+        if effort is None:
+            effort = self.law.torque(q, qd, q_d, qd_d, qdd_d)
         text, kind, why = event
         return CycleResult(effort, self.mode, np.asarray(q_d), np.asarray(qd_d), q_d - q,
                            qd_d - qd, text, self.move_id, kind, why)
