@@ -1,6 +1,6 @@
 """The graph under a hostile or buggy client: what 330 malformed messages do (a reproduction).
 
-    python bench/bench_hostile.py [--messages 330] [--seed 11]
+    python bench/bench_hostile.py [--messages 330] [--seed 11] [--json] [--no-record]
 
 A graph holding the arm at the seed's start pose (lockstep, its own domain, localhost); then
 bench/hostile_publisher.py publishes malformed messages (seeded) over every data topic the
@@ -34,12 +34,16 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--messages', type=int, default=330)
     p.add_argument('--seed', type=int, default=11)
+    p.add_argument('--json', action='store_true', help='the figures as one JSON object (the test reads it)')
+    p.add_argument('--no-record', action='store_true',
+                   help='no recorder (default: one, so that its progress topic is fuzzed too)')
     a = p.parse_args()
     start = load_description().move('reference').start
     keep = tempfile.mkdtemp(prefix='umis_hostile_') if os.environ.get('KEEP') else None
     with (contextlib.nullcontext(keep) if keep else tempfile.TemporaryDirectory()) as tmp:
         options = GraphOptions(initial_positions=tuple(start), log_dir=os.path.join(tmp, 'logs'),
-                               first_goal_at=0.0)
+                               first_goal_at=0.0,
+                               record='' if a.no_record else os.path.join(tmp, 'run.mcap'))
         worst, time_went_on, died = 0.0, False, []
         with started_graph(options) as (graph, monitor, env):
             monitor.wait_for_graph(graph, hold=0.5)
@@ -72,6 +76,13 @@ def main():
         logs = {os.path.basename(f): open(f).read() for f in glob.glob(os.path.join(tmp, 'logs', '*.log'))}
         if os.environ.get('KEEP'):
             print(f'logs kept in {tmp}')
+    if a.json:
+        print(json.dumps({'sent': sent['sent'], 'unmatched': sent['unmatched'], 'died': died,
+                          'tracebacks': [n for n, t in logs.items() if 'Traceback' in t],
+                          'worst_motion_rad': worst, 'time_went_on': time_went_on,
+                          'logged': {n: {'warn': t.count('[WARN]'), 'error': t.count('[ERROR]')}
+                                     for n, t in sorted(logs.items())}}))
+        return 0
     print(f'hostile client: {sum(sent["sent"].values())} messages over {len(sent["sent"])} topics '
           f'(unmatched: {sent["unmatched"] or "none"})')
     print(f'  nodes that died: {died or "none"}')

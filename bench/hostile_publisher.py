@@ -101,6 +101,21 @@ def named_goal(rng, now_ns):
                                         'reference; rm -rf /', '\0'])))
 
 
+def goal_request(rng, now_ns):
+    """The goal protocol's JSON, malformed: not JSON, nested past the parser's stack, wrong
+    types, unknown keys, two kinds at once, non-finite numbers, oversize."""
+    return String(data=str(rng.choice([
+        '{', '[' * 5000, '{"goal_id": "f1", "move": ' + '[' * 3000 + ']' * 3000 + '}',
+        '{"goal_id": 7, "move": "reference"}', '{"goal_id": "f2"}',
+        '{"goal_id": "f3", "move": "reference", "joints": [0, 0, 0, 0, 0, 0]}',
+        '{"goal_id": "f4", "joints": [NaN, 0, 0, 0, 0, 0], "duration": 1}',
+        '{"goal_id": "f5", "joints": [0, 0], "duration": 1}',
+        '{"goal_id": "f6", "joints": [0, 0, 0, 0, 0, 0], "duration": -1}',
+        '{"goal_id": "f7", "pose": [1e308, 0, 0, 0, 0, 0]}',
+        '{"goal_id": "f8", "move": "reference", "move": "reference"}',
+        '{"goal_id": "' + 'x' * 200 + '", "stop": true}', 'x' * 70000])))
+
+
 def board_report(rng, now_ns):
     msg = JointState(name=list(NAMES) if rng.random() < 0.7 else ['joint_9'])
     _stamp(msg.header.stamp, rng, now_ns)
@@ -147,11 +162,13 @@ SURFACES = [
     (PoseStamped, topics.POSE_GOAL, 10, pose_goal),
     (MultiDOFJointTrajectory, topics.CARTESIAN_GOAL, 10, cartesian_goal),
     (String, topics.NAMED_GOAL, 10, named_goal),
+    (String, topics.GOAL_REQUEST, topics.GOAL_QOS, goal_request),
     (JointState, topics.BOARDS_STATE, topics.CONTROL_QOS, board_report),
     (JointState, topics.PLANT_FRAME, topics.CONTROL_QOS, encoder_frame),
     (DiagnosticArray, topics.CONTROLLER_STATUS, topics.STATUS_QOS, status),
     (DiagnosticArray, topics.TRAJECTORY_STATUS, topics.STATUS_QOS, status),
     (DiagnosticArray, topics.DIAGNOSTICS, topics.DIAGNOSTICS_QOS, status),
+    (DiagnosticArray, topics.board_status_topic(3), topics.STATUS_QOS, status),
     (Clock, topics.RECORDER_PROGRESS, topics.CONTROL_QOS, recorder_progress),
 ]
 

@@ -303,3 +303,12 @@ def test_a_goal_accepted_while_the_controller_stopped_is_aborted(model):
     st = _statuses(out)[0]
     assert (st.state, st.values['goal_id']) == (GoalState.ABORTED, 'j1') and 'watchdog' in st.reason
     assert s.move is None
+
+
+@pytest.mark.parametrize('text', ['[' * 5000, '{"goal_id": "deep", "move": ' + '[' * 5000 + ']' * 5000 + '}'])
+def test_json_nested_deeper_than_the_parser_is_refused_not_a_crash(text):
+    """Within the 64 KiB bound, nesting can exhaust Python's parser stack (RecursionError)."""
+    from umis_control.trajectory.goal_request import raw_canonical
+    with pytest.raises(RequestError, match='nested too deep'):
+        parse_request(text, 6)
+    assert raw_canonical(text) == text

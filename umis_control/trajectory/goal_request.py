@@ -119,6 +119,8 @@ def parse_request(text: str, dof: int) -> GoalRequest:
         obj = json.loads(text, parse_constant=_no_constant, object_pairs_hook=_unique_keys)
     except ValueError as exc:
         raise RequestError(f'request: not one JSON object ({exc}): {text[:80]!r}') from None
+    except RecursionError:             # nested deeper than the parser's stack (within 64 KiB)
+        raise RequestError(f'request: JSON nested too deep to be a goal: {text[:80]!r}') from None
     if not isinstance(obj, dict):
         raise RequestError(f'request: expected a JSON object, got {json.dumps(obj)[:80]}')
     goal_id = obj.get('goal_id')
@@ -232,5 +234,5 @@ def raw_canonical(text: str) -> str:
     try:
         obj = json.loads(text, parse_constant=_no_constant, object_pairs_hook=_unique_keys)
         return json.dumps(_normalised(obj), sort_keys=True, separators=(',', ':'))
-    except ValueError:
+    except (ValueError, RecursionError):
         return text
