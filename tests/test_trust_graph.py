@@ -166,3 +166,20 @@ def test_forged_diagnostics_neither_stop_a_move_nor_clear_a_real_board_fault(tmp
         assert monitor.controller_status.get('mode') == 'stopped', monitor.controller_status
         assert 'joint_board_5' in monitor.controller_status.get('reason', ''), monitor.controller_status
         assert watch['board_status'][5][0] >= topics.LEVEL_ERROR, watch['board_status'][5]
+
+        # what the operator reads: `umis status` takes each board's state from its own status
+        # topic, so forged OKs on /diagnostics (running again) do not show board 5 cleared
+        out = str(tmp_path / 'forged_ok_status.json')
+        forger = subprocess.Popen([sys.executable, os.path.join(HERE, 'rogue_publisher.py'),
+                                   'diagnostics_ok', '30.0', out], env=env)
+        try:
+            monitor.spin_until(lambda: os.path.exists(out + '.started'), 60.0, graph, 'the forger')
+            r = subprocess.run([sys.executable, '-m', 'umis_control.cli', 'status', '--json'],
+                               env=env, capture_output=True, text=True, timeout=180)
+            shown = json.loads(r.stdout)
+        finally:
+            forger.kill()
+            forger.wait(timeout=10)
+        assert shown['boards']['joint_board_5']['level'] == 'error', shown['boards']
+        assert shown['boards']['joint_board_1']['level'] != 'error' or 'forged' not in \
+            shown['boards']['joint_board_1']['message'], shown['boards']

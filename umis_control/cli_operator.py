@@ -111,7 +111,9 @@ def _client(args, follow_signals=False):
     from .operator_client import OperatorClient
     if args.domain is not None and not 0 <= args.domain <= 232:
         raise _error(f'--domain {args.domain}: must be in 0..232', EXIT_BAD_INPUT)
-    return OperatorClient(args.domain, args.network, follow_signals=follow_signals)
+    boards = [int(n.rsplit('_', 1)[1]) for n in _expected_nodes(getattr(args, 'config', None))
+              if n.startswith('joint_board_')]
+    return OperatorClient(args.domain, args.network, follow_signals=follow_signals, board_axes=boards)
 
 
 def _expected_nodes(config) -> list:

@@ -44,7 +44,10 @@ class OperatorClient:
     """One node on the graph; ``spin(s)`` lets its subscriptions take what has come."""
 
     def __init__(self, domain: Optional[int] = None, network: Optional[bool] = None,
-                 follow_signals: bool = False):
+                 follow_signals: bool = False, board_axes=()):
+        """``board_axes``: the boards whose state is read from their own status topic (its
+        publisher the board: a /diagnostics entry in a board's name, which anyone may
+        publish, is then not taken for it)."""
         for key, value in graph_environment(domain, network).items():
             os.environ[key] = value
         from umis_msgs_py.liveness import use_liveness_profile
@@ -78,6 +81,10 @@ class OperatorClient:
         n.create_subscription(DiagnosticArray, topics.TRAJECTORY_STATUS, self._on_status, topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.CONTROLLER_STATUS, self._on_controller, topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, topics.DIAGNOSTICS_QOS)
+        self.board_names = {f'umis/joint_board_{a}' for a in board_axes}
+        for axis in board_axes:
+            n.create_subscription(DiagnosticArray, topics.board_status_topic(axis),
+                                  lambda m, a=axis: self._on_board_status(a, m), topics.STATUS_QOS)
         n.create_subscription(Clock, topics.CLOCK, self._on_clock, topics.CLOCK_QOS)
         if follow_signals:
             from geometry_msgs.msg import PoseStamped
@@ -190,8 +197,15 @@ class OperatorClient:
 
     def _on_diagnostics(self, msg):
         for st in msg.status:
-            if st.name.startswith('umis/'):
+            if st.name.startswith('umis/') and st.name not in self.board_names:
                 self.board_status[st.name] = (self.topics.level_of(st), st.message, self._values(st))
+
+    def _on_board_status(self, axis: int, msg):
+        """A board's own status topic (latched: a client that comes up gets the last one)."""
+        name = f'umis/joint_board_{axis}'
+        for st in msg.status:
+            if st.name == name:
+                self.board_status[name] = (self.topics.level_of(st), st.message, self._values(st))
 
     def _on_signal(self, topic: str, msg):
         import collections

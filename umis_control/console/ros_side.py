@@ -87,6 +87,12 @@ class ConsoleRos:
                               topics.STATUS_QOS)
         n.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                               topics.DIAGNOSTICS_QOS)
+        # a board's state from its own status topic (its publisher the board), not from a
+        # /diagnostics entry in its name, which anyone may publish
+        self.board_names = {f'umis/joint_board_{a}' for a in range(1, self.dof + 1)}
+        for axis in range(1, self.dof + 1):
+            n.create_subscription(DiagnosticArray, topics.board_status_topic(axis),
+                                  self._on_board_status, topics.STATUS_QOS)
         self.pub_goal = n.create_publisher(String, GOAL_TOPIC, topics.GOAL_QOS)   # never publishes:
         # it tells whether the trajectory node takes the protocol (its subscription matches)
         self._requests = {}                    # goal id -> the publisher of its request
@@ -203,8 +209,15 @@ class ConsoleRos:
 
     def _on_diagnostics(self, msg):
         for st in msg.status:
-            self.board.take_diagnostic(st.name, self.topics.level_of(st), st.message,
-                                       self._values(st))
+            if st.name not in self.board_names:
+                self.board.take_diagnostic(st.name, self.topics.level_of(st), st.message,
+                                           self._values(st))
+
+    def _on_board_status(self, msg):
+        for st in msg.status:
+            if st.name in self.board_names:
+                self.board.take_diagnostic(st.name, self.topics.level_of(st), st.message,
+                                           self._values(st))
 
     def _poll_graph(self):
         names = {n for n, ns in self.node.get_node_names_and_namespaces()
