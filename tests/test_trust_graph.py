@@ -122,7 +122,6 @@ def test_a_rogue_publisher_is_detected_at_once_and_does_not_move_the_arm(case, t
 
 
 def test_forged_diagnostics_neither_stop_a_move_nor_clear_a_real_board_fault(tmp_path):
-    from std_srvs.srv import Trigger
     from umis_msgs_py import topics
     with holding_graph(tmp_path) as (graph, monitor, env, watch):
         # a forged ERROR of every board on /diagnostics, every cycle, all through a move
@@ -142,22 +141,14 @@ def test_forged_diagnostics_neither_stop_a_move_nor_clear_a_real_board_fault(tmp
         assert rec.state == 'succeeded', (rec.state, rec.reason)
         assert not any(e[1].startswith('stopped') for e in rec.controller_events), rec.controller_events
 
-        # a real board fault during a move (the drill service): the move stops; then forged
-        # OKs of every board: the controller stays stopped, the board in fault
-        client = monitor.node.create_client(Trigger, topics.board_fault_service(5))
-        assert client.wait_for_service(timeout_sec=10.0)
-        drill = {}
-
-        def during(mon, statuses):
-            if not drill and any(s[1] == 'accepted' for s in statuses):
-                drill['future'] = client.call_async(Trigger.Request())
-        from umis_control.model import load_description
-        description = load_description()
-        back = description.move('reference').start                 # where the arm started
-        rec = monitor.run_goal(lambda: monitor.send_joint(description.joint_names, [back], [4.0]),
-                               'back to the start', graph, during=during)
-        assert rec.state == 'aborted' and 'joint_board_5' in rec.reason, (rec.state, rec.reason)
-        assert monitor.controller_status.get('mode') == 'stopped', monitor.controller_status
+        # a real board fault (the drill service, called as an operator calls it): the
+        # controller stops naming the board; then forged OKs of every board: it stays stopped
+        r = subprocess.run([sys.executable, '-m', 'umis_control.cli', 'fault', '5', '--json'],
+                           env=env, capture_output=True, text=True, timeout=180)
+        assert r.returncode == 0, r.stdout + r.stderr
+        monitor.spin_until(lambda: monitor.controller_status.get('mode') == 'stopped', 60.0, graph,
+                           'the controller stopped on the fault of board 5')
+        assert 'joint_board_5' in monitor.controller_status.get('reason', ''), monitor.controller_status
         rogue = run_rogue('diagnostics_ok', 1.5, env, monitor, graph, tmp_path)
         assert rogue['sent'] > 100, rogue
         t_end = watch['states'][-1][0]

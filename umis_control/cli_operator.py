@@ -23,7 +23,7 @@ EXIT_BAD_INPUT = 2
 EXIT_GRAPH = 4
 DEFAULT_WAIT = 10.0                  # s of wall time to find the graph's node
 DEFAULT_TIMEOUT = 60.0               # s of wall time for an answer (planning takes seconds)
-STATUS_DISCOVERY = 4.0               # s more for `umis status` to see every node (discovery)
+STATUS_DISCOVERY = 8.0               # s more for `umis status` to see every node and its latched status
 
 
 def _error(message: str, code: int):
@@ -477,13 +477,24 @@ def _status_text(s: dict) -> str:
     return '\n'.join(lines)
 
 
+def _statuses_in(client) -> bool:
+    """The latched statuses of the nodes on the graph have come (each comes once its
+    publisher has matched this client, which on a loaded machine can follow the node's
+    discovery by a few seconds): the controller's, and every present board's."""
+    present = client.node_names()
+    if 'controller' in present and not client.controller_status:
+        return False
+    return all(f'umis/{n}' in client.board_status for n in present if n.startswith('joint_board_'))
+
+
 def cmd_status(args) -> int:
     client = _client(args)
     try:
         client.spin(args.listen)
         # a new participant learns of the others over a few announcements: a node not seen yet
         # gets a few more seconds before it is called missing
-        client.spin_until(lambda: not _missing(client, args.config), STATUS_DISCOVERY)
+        client.spin_until(lambda: not _missing(client, args.config) and _statuses_in(client),
+                          STATUS_DISCOVERY)
         s = read_status(client, args.config)
     finally:
         client.close()
