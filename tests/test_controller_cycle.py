@@ -242,3 +242,25 @@ def test_a_moves_first_sample_seen_after_skipped_instants(model, lockstep):
                                                     (k + 100) * P * 1e-9, '0'))
         assert core2.rejected_references == 1
         assert 'jumps' in next(iter(core2.refused_references.values()))
+
+
+def test_a_sample_is_checked_like_a_goal_for_the_torque_it_needs(core, model):
+    """A sample within the stops and velocity limits whose acceleration needs more than twice a
+    joint's torque limit (inverse dynamics plus friction, as the planner checks a goal) is
+    refused; the same sample at a plausible acceleration is followed."""
+    from umis_control.control.cycle import REFERENCE_TORQUE_FACTOR
+    from umis_control.model.dynamics import friction_torque, inverse_dynamics
+    core.take_reference(0, None)
+    core.take_reports(0, _all())
+    qdd = np.zeros(6)
+    qdd[4] = 1e4                                            # rad/s^2 on the wrist
+    tau = inverse_dynamics(model, Q, np.zeros(6), qdd) + friction_torque(model, np.zeros(6))
+    assert abs(tau[4]) > REFERENCE_TORQUE_FACTOR * model.effort_limits[4]     # the premise
+    s = ReferenceSample(P * 1e-9, Q, np.zeros(6), qdd, 100 * P * 1e-9, 'm')
+    core.take_reference(P, s)
+    assert core.rejected_references == 1
+    reason = next(iter(core.refused_references.values()))
+    assert 'needs' in reason and 'x its limit' in reason, reason     # the first joint beyond it
+    ok = ReferenceSample(2 * P * 1e-9, Q, np.zeros(6), np.full(6, 0.5), 100 * P * 1e-9, 'm2')
+    core.take_reference(2 * P, ok)
+    assert core.rejected_references == 1

@@ -41,6 +41,8 @@ __all__ = ['ControllerCycle', 'CycleOutput', 'REPORT_MARGIN']
 REPORT_MARGIN = 0.5        # rad past a stop: no arm gets there; a report that says so is not data
 REPORT_MAX_VELOCITY = 1.0e4   # rad/s: beyond it a velocity is not an estimate of anything
 MAX_SKIPPED_START = 40      # real time: cycles of a move's start the controller may not have seen
+REFERENCE_TORQUE_FACTOR = 2.0   # a sample needing more than this x a joint's torque limit (the
+                                # boards' reject factor) is not a move the planner would make
 
 
 def _move_start(move_id: str, fallback: float) -> float:
@@ -104,6 +106,11 @@ class ControllerCycle:
         self.notes = []                         # (level, text) for the node's log
         self.lower, self.upper = model.lower_limits, model.upper_limits
         self.velocity_limits = model.velocity_limits
+        # a sample is checked like a goal: the torque it needs (5.16) plus friction (5.19)
+        from umis_control.model import DynamicsWorkspace
+        self._dynamics = DynamicsWorkspace(model)
+        self._torque_limits = np.asarray(model.effort_limits, dtype=float) * REFERENCE_TORQUE_FACTOR
+        self._joint_names = list(model.description.joint_names)
         self.rejected_reports = 0               # reports that could not be measurements
         self.rejected_references = 0            # samples that could not be followed
         self.last_reference: Optional[ReferenceSample] = None
@@ -177,8 +184,22 @@ class ControllerCycle:
         if kernels.reference_ok(x, v, a, sample.end_time, sample.time, self._lower, self._upper,
                                 self._vlim, x if origin is None else origin, dt,
                                 origin is not None):
-            return ''
+            return self.torque_problem(x, v, a, sample.time)
         return self.reference_problem_reference(sample)
+
+    def torque_problem(self, q, qd, qdd, time: float) -> str:
+        """'' if a sample's torque (inverse dynamics plus friction at its q, qd, qdd: float
+        arrays of length dof) is within REFERENCE_TORQUE_FACTOR x every joint's limit, else
+        why (a goal's check, 5.16, 5.19)."""
+        w = self._dynamics
+        tau = w.inverse_dynamics(q, qd, qdd) + w.friction_torque(qd)
+        over = np.flatnonzero(~(np.abs(tau) <= self._torque_limits))
+        if not over.size:
+            return ''
+        j = int(over[0])
+        return (f'reference at t = {time:.4f} s: {self._joint_names[j]} needs '
+                f'{tau[j]:.1f} N*m (more than {REFERENCE_TORQUE_FACTOR:g} x its limit '
+                f'{self._torque_limits[j] / REFERENCE_TORQUE_FACTOR:.1f} N*m)')
 
     def _rate_origin(self, sample: ReferenceSample):
         """(origin, dt): where a sample's move comes from and how long ago (s), for the rate
@@ -214,14 +235,14 @@ class ControllerCycle:
         # continuous: from the previous sample (or the hold position a move starts from) no
         # faster than the velocity limits allow
         origin, dt = self._rate_origin(sample)
-        if origin is None:
-            return ''
-        jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
-        if jump.size:
-            a = int(jump[0])
-            return (f'reference at t = {sample.time:.4f} s: axis {a + 1} jumps '
-                    f'{sample.q[a] - origin[a]:+.6g} rad from {origin[a]:.6g} (beyond its velocity limit)')
-        return ''
+        if origin is not None:
+            jump = np.flatnonzero(np.abs(sample.q - origin) > self.velocity_limits * dt * 1.5 + 1e-6)
+            if jump.size:
+                a = int(jump[0])
+                return (f'reference at t = {sample.time:.4f} s: axis {a + 1} jumps '
+                        f'{sample.q[a] - origin[a]:+.6g} rad from {origin[a]:.6g} (beyond its velocity limit)')
+        return self.torque_problem(np.asarray(sample.q, float), np.asarray(sample.qd, float),
+                                   np.asarray(sample.qdd, float), sample.time)
 
     def take_reference(self, t: int, sample: Optional[ReferenceSample]) -> List[CycleOutput]:
         """A sample for instant ``t``, or None: the stream says "no move at t". A sample that
