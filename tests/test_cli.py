@@ -110,6 +110,30 @@ def test_console_script_runs():
     assert 'x = -0.589' in out.stdout
 
 
+NOISY_NATIVE_LIBRARY = """
+import os, sys
+from umis_control import cli
+command = cli._main
+def noisy(argv):      # as Fast DDS's log does under load: a line on descriptor 1, behind Python
+    os.write(1, b'RTPS_TRANSPORT_SHM Error: Failed init_port (native)\\n')
+    code = command(argv)
+    os.write(1, b'native line after the result\\n')
+    return code
+cli._main = noisy
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_json_on_stdout_is_the_result_alone_whatever_native_libraries_print():
+    """CI once saw Fast DDS's SHM error ahead of `umis up --json`'s document: native output
+    goes to stderr, stdout holds the result (a script's json.loads of it works)."""
+    out = subprocess.run([sys.executable, '-c', NOISY_NATIVE_LIBRARY, 'fk', *map(str, JOINTS_3_91),
+                          '--json'], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)['tool_pose']['x'] == pytest.approx(POSE_3_90[0], abs=1e-4)
+    assert 'Failed init_port (native)' in out.stderr and 'native line after the result' in out.stderr
+
+
 def test_up_refuses_an_unknown_move_before_starting_anything(capsys):
     code, _, err = run(capsys, 'up', '--move', 'no_such_move')
     assert code == 2 and 'no move named' in err and 'reference' in err

@@ -534,7 +534,46 @@ def cmd_demo_graph(args) -> int:
     return 0
 
 
+class _ResultsOnStdout:
+    """Stdout carries the command's result only (``--json``: one JSON document a script parses).
+    Native libraries print on file descriptor 1 behind Python's back: Fast DDS's log (under
+    load: "RTPS_TRANSPORT_SHM Error ... Failed init_port", CI once saw it ahead of the JSON),
+    pybullet's banner. While the command runs, descriptor 1 is the terminal's stderr and
+    ``sys.stdout`` writes to a private copy of the real stdout; both are put back after.
+    In-process callers whose ``sys.stdout`` is not descriptor 1 (pytest's capsys) are left alone."""
+
+    def __enter__(self):
+        self.saved = None
+        try:
+            if sys.stdout is not sys.__stdout__ or sys.stdout.fileno() != 1:
+                return self
+        except (AttributeError, ValueError, OSError):      # no real descriptor behind it
+            return self
+        sys.stdout.flush()
+        self.saved = (sys.stdout, os.dup(1))
+        results = os.fdopen(os.dup(1), 'w', encoding=sys.stdout.encoding, errors=sys.stdout.errors,
+                            buffering=1 if sys.stdout.line_buffering else -1)
+        os.dup2(2, 1)
+        sys.stdout = results
+        return self
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            stdout, fd = self.saved
+            sys.stdout.flush()
+            sys.stdout.close()
+            os.dup2(fd, 1)
+            os.close(fd)
+            sys.stdout = stdout
+        return False
+
+
 def main(argv=None) -> int:
+    with _ResultsOnStdout():
+        return _main(argv)
+
+
+def _main(argv=None) -> int:
     from umis_msgs_py.bag import RecordingError
     from umis_msgs_py.isolation import IsolationError
     from .launcher import GraphError
