@@ -174,3 +174,37 @@ def test_forged_diagnostics_neither_stop_a_move_nor_clear_a_real_board_fault(tmp
         assert shown['boards']['joint_board_5']['level'] == 'error', shown['boards']
         assert shown['boards']['joint_board_1']['level'] != 'error' or 'forged' not in \
             shown['boards']['joint_board_1']['message'], shown['boards']
+
+
+def test_a_goal_whose_stream_is_refused_ends_aborted_with_the_reason(tmp_path):
+    """A second publisher on the reference topic (here the rogue; in CI once a restarted
+    trajectory node whose predecessor was still listed): the controller refuses every sample
+    of the goal's move. The goal must end, "aborted", naming the refused stream (it once
+    streamed to its end and waited for an end that never came); the arm holds; once the
+    second publisher has left, a goal runs again."""
+    with holding_graph(tmp_path) as (graph, monitor, env, watch):
+        out = str(tmp_path / 'second_stream.json')
+        rogue = subprocess.Popen([sys.executable, os.path.join(HERE, 'rogue_publisher.py'),
+                                  'reference', '30.0', out], env=env)
+        try:
+            monitor.spin_until(lambda: os.path.exists(out + '.started'), 60.0, graph, 'the forger')
+            monitor.spin_until(lambda: any('/umis/trajectory/reference' in m and '/rogue/forger' in m
+                                           for _, _, m in watch['errors']), 60.0, graph,
+                               "the controller's ERROR on the second publisher")
+            t0 = watch['states'][-1][0]
+            rec = monitor.run_goal(lambda: monitor.send_named('reference'), 'reference', graph,
+                                   timeout=90.0)
+        finally:
+            rogue.kill()
+            rogue.wait(timeout=10)
+        assert rec.state == 'aborted', (rec.state, rec.reason)
+        assert 'reference refused' in rec.reason and '/umis/trajectory/reference' in rec.reason, rec.reason
+        motion, _ = _motion(watch['states'], t0, watch['states'][-1][0])
+        assert motion < MAX_MOTION, motion
+        # the rogue gone (killed: its participant's lease at most), the stream is trusted again
+        from umis_msgs_py import topics
+        monitor.spin_until(lambda: monitor.node.count_publishers(topics.REFERENCE) == 1, 60.0, graph,
+                           'the second publisher leaving the graph')
+        monitor.spin(1.0)
+        rec = monitor.run_goal(lambda: monitor.send_named('reference'), 'reference', graph, timeout=120.0)
+        assert rec.state == 'succeeded', (rec.state, rec.reason)

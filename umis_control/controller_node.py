@@ -30,6 +30,8 @@ from umis_msgs_py.runner import log, spin_node
 from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
 
 _LEVEL = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': DiagnosticStatus.ERROR}
+# refused reference messages whose move is remembered (a stream lead of 1 s at 400 Hz, twice)
+MAX_REFUSED_SAMPLES = 800
 
 
 class ControllerNode(Node):
@@ -74,6 +76,8 @@ class ControllerNode(Node):
         self.trust_faults = {}          # axis -> why its data is refused (untrusted publishers)
         self.reference_dropped_ns = -1  # the newest instant of a refused reference message
         self.reference_stop_noted = False
+        self.refused_move_ids = {}      # stamp ns -> the move a refused reference message is of
+        self.reference_refused_move = ''    # the last announced move aborted for refused samples
         self.subs[topics.BOARDS_STATE] = self.create_subscription(
             JointState, topics.BOARDS_STATE, self.on_bus_report, topics.CONTROL_QOS)
         self.subs[topics.REFERENCE] = self.create_subscription(
@@ -164,12 +168,21 @@ class ControllerNode(Node):
         instants whose messages were dropped are covered the same way (no wait for them)."""
         ref = self.trust[topics.REFERENCE]
         core = self.core
+        move_id = self.refused_move_ids.pop(t, '')
+        if self.refused_move_ids and min(self.refused_move_ids) < t:
+            self.refused_move_ids = {k: v for k, v in self.refused_move_ids.items() if k > t}
         if not (ref.refused or t <= self.reference_dropped_ns) or t in core.references \
                 or t in core.refused_references or t in core.idle_instants:
             return
-        if not self.reference_stop_noted:
+        # a move the trajectory node announced (its accepted status) whose samples are refused
+        # is aborted, named, once: its goal ends "aborted" with the reason, never left waiting
+        # for an end (CI: a restarted trajectory node, its predecessor's publisher still
+        # listed, streamed a whole move the controller refused as "no move")
+        announced = move_id if move_id in core.goal_ids and move_id != self.reference_refused_move else ''
+        if not self.reference_stop_noted or announced:
             self.reference_stop_noted = True
-            self.publish(core.refuse_reference(t, ref.refused or 'reference stream refused'))
+            self.reference_refused_move = announced or self.reference_refused_move
+            self.publish(core.refuse_reference(t, ref.refused or 'reference stream refused', announced))
         else:
             self.publish(core.take_reference(t, None))
 
@@ -178,6 +191,9 @@ class ControllerNode(Node):
         if self._refused(topics.REFERENCE):
             if t <= self.core.last_cycle_ns + 1_000_000_000:    # a stamp within the stream's lead
                 self.reference_dropped_ns = max(self.reference_dropped_ns, t)
+                if msg.points and len(self.refused_move_ids) < MAX_REFUSED_SAMPLES:
+                    self.refused_move_ids[t] = str(t - int(round(
+                        topics.duration_to_s(msg.points[0].time_from_start) * 1e9)))
             return
         if not msg.points:                     # "no move at t": the stream covers t
             return self.publish(self.core.take_reference(t, None))
