@@ -280,6 +280,27 @@ def test_a_request_before_the_graph_runs_waits_for_it(model):
     assert np.allclose(samples[0].trajectory.positions[0], JOINTS_3_91)     # from the newest hold
 
 
+def test_a_request_waits_while_a_predecessors_stream_is_still_listed(model):
+    """Come up at once after its predecessor, the node can find that one's publisher still on
+    the reference topic (the controller would refuse the shared stream): a request waits until
+    this node's publisher is the only one; for a second node that really runs, for
+    SHARED_STREAM_WAIT_CHECKS peer checks only, then it is acted on (and named in the log)."""
+    from umis_control.trajectory.stream import SHARED_STREAM_WAIT_CHECKS
+    for leaves in (True, False):
+        s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+        s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps(list(JOINTS_3_91))}, 0)
+        _ticks(s, 0, 9)
+        s.note_reference_publishers(2)                             # its own and the predecessor's
+        out = s.take_request(_small_joints())
+        assert _statuses(out) == [] and 'predecessor' in out[0].text
+        for check in range(SHARED_STREAM_WAIT_CHECKS - 1):
+            assert _statuses(s.note_reference_publishers(2, checked=True) + _ticks(s, 10 + check, 10 + check)) == []
+        out = s.note_reference_publishers(1 if leaves else 2, checked=True)
+        assert any('refuses a shared stream' in r.text for r in out if isinstance(r, Log)) is not leaves
+        out = _ticks(s, 40, 42)
+        assert [(r.state, r.values['goal_id']) for r in _statuses(out)][:1] == [(GoalState.ACCEPTED, 'j1')]
+
+
 def test_a_move_whose_first_sample_is_refused_is_aborted_before_it_starts(core):
     Q = JOINTS_3_91
     core.take_reference(0, None)

@@ -79,6 +79,8 @@ class TrajectoryNode(Node):
         """Which peers are on the graph (the middleware's answer, a wall-clock check)."""
         self.publish(self.core.check_peers({name: self.count_publishers(topic) > 0
                                             for name, topic in PEER_TOPICS.items()}))
+        self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE),
+                                                         checked=True))
 
     def on_joint_goal(self, msg: JointTrajectory):
         def plan(q0):                    # a bad Duration is the goal's rejection, not a crash
@@ -111,6 +113,8 @@ class TrajectoryNode(Node):
 
     def on_goal_request(self, msg: String):
         """The goal-request protocol: JSON with the client's goal_id (the core checks it)."""
+        if not self.core.ready:           # just come up: is a predecessor's stream still listed?
+            self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE)))
         self.publish(self.core.take_request(msg.data))
 
     # --- outputs: core records to messages ------------------------------------------------

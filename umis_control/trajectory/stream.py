@@ -19,11 +19,14 @@ Inputs:
   once per id, or a stop: the active move's stream ends at the next instant it has not
   covered, the controller halts it there (the arm holds where measured) and the goal ends
   ``stopped``. A request that comes before the graph runs (no clock or no controller state
-  yet: the node has just come up) waits, and is acted on once it does.
+  yet, or a predecessor's publisher still listed on the reference topic: the node has just
+  come up) waits, and is acted on once it does.
 * :meth:`ReferenceStream.take_controller_status`: one controller status (its key/values):
   its mode and hold position (where a new move starts), its events about our move.
 * :meth:`ReferenceStream.check_peers`: which peers are on the graph; a peer seen once that
   has left ends the active move ("aborted", naming it).
+  :meth:`ReferenceStream.note_reference_publishers`: how many publishers the reference topic
+  has (more than this node's own at start-up: requests wait, see the method).
 
 ``first_goal_at`` (lockstep): the stream stops at that instant (the gate) and announces
 "waiting" once; the first goal, accepted or not, opens the gate, and an accepted one starts
@@ -81,6 +84,9 @@ TRAJECTORY_PARAMETERS = ParameterSchema(
 
 MAX_DEFERRED = 100     # requests kept while the graph does not run yet (the topic's depth)
 DEFERRED_SETTLE_CLOCKS = 8   # clocks after the last controller status before deferred requests run
+# peer checks (0.5 s of wall time apart) that a node come up waits while another publisher is
+# listed on the reference topic: a killed predecessor's lease (8 s) and 2 s more
+SHARED_STREAM_WAIT_CHECKS = 20
 
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
@@ -183,6 +189,8 @@ class ReferenceStream:
         self.status_ns = None                   # stamp of the newest controller status taken
         self.clocks_since_status = 0
         self.ready = False                      # requests are acted on (see _graph_ready)
+        self.stream_shared = False              # another publisher listed on the reference topic
+        self.shared_checks = 0                  # peer checks it has been listed, at start-up
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -258,6 +266,26 @@ class ReferenceStream:
                 self._status(GoalState.IDLE, Level.ERROR, reason)
         return self._flush()
 
+    def note_reference_publishers(self, count: int, checked: bool = False) -> list:
+        """The publishers the graph lists on the reference topic, this node's own included
+        (``checked``: the periodic peer check, else a look when a request comes). A node come
+        up at once after its predecessor can find that one's publisher still listed (until its
+        removal or its lease reaches the graph), and the controller refuses a stream with two
+        publishers: requests wait, at start-up, until this node's is the only one, or for
+        :data:`SHARED_STREAM_WAIT_CHECKS` checks; then they are acted on (a second trajectory
+        node that really runs: the controller refuses the stream and the goals end aborted,
+        naming it)."""
+        self.stream_shared = count > 1
+        if not self.stream_shared:
+            self.shared_checks = 0
+        elif checked and not self.ready:
+            self.shared_checks += 1
+            if self.shared_checks == SHARED_STREAM_WAIT_CHECKS:
+                self._log(Level.ERROR, f'{count} publishers on the reference topic (another '
+                                       'trajectory node?): the controller refuses a shared stream; '
+                                       'requests are acted on now, their moves will be refused')
+        return self._flush()
+
     def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory],
                   goal_id: Optional[str] = None) -> list:
         """A goal; ``goal_id`` None: the node makes one (``KIND-N``, the typed goal topics)."""
@@ -300,7 +328,10 @@ class ReferenceStream:
             # request waits until the graph runs (a clock and the controller's hold position)
             if len(self.deferred) < MAX_DEFERRED:
                 self.deferred.append(text)
-                self._log(Level.INFO, 'goal request received before the graph runs (no /clock or no '
+                self._log(Level.INFO, 'goal request received before the graph runs (another publisher '
+                                      'still listed on the reference topic: a predecessor leaving)'
+                          if self.stream_shared and self.now_ns is not None and self.setpoint is not None
+                          else 'goal request received before the graph runs (no /clock or no '
                                       'controller state yet): it is acted on once it does')
                 return self._flush()
         try:
@@ -328,8 +359,9 @@ class ReferenceStream:
         A node that has just come up takes the controller's latched statuses in a burst, oldest
         first: the first time, it waits a few clocks after a status (the burst's end: the newest)."""
         if not self.ready:
+            alone = not self.stream_shared or self.shared_checks >= SHARED_STREAM_WAIT_CHECKS
             self.ready = (self.now_ns is not None and self.setpoint is not None
-                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS)
+                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and alone)
         return self.ready
 
     def _run_deferred(self):
