@@ -1,7 +1,11 @@
-"""Shared fixtures: the UMIS model, its URDF in pybullet, an isolated ROS environment."""
+"""Shared fixtures: the UMIS model, its URDF in pybullet, an isolated ROS environment; the
+session's end: no process it started left behind, no hang at the interpreter's exit."""
 import os
 import random
+import signal
+import sys
 import tempfile
+import time
 
 import numpy as np
 import pytest
@@ -57,3 +61,73 @@ def ros_test_env():
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
     env.pop('ROS_STATIC_PEERS', None)
     return env
+
+
+# --- the session's end ---------------------------------------------------------------------
+# CI once printed the whole summary (tests run in 18 min) and then did not end within its 90
+# min: the pytest process did not exit, or a process it started (holding the output pipe)
+# lived on. Every process a test starts inherits SESSION_MARK in its environment (the tests
+# copy os.environ); at the end, those still alive are named in the summary and ended, by PID.
+# Then the process exits with pytest's status at once: what is left (the middleware's threads
+# and its teardown at the interpreter's exit) has nothing to report and must not hang the run.
+SESSION_MARK = 'UMIS_TEST_SESSION'
+_OUTERMOST = SESSION_MARK not in os.environ       # a pytest started by a test is not the session
+if _OUTERMOST:
+    os.environ[SESSION_MARK] = f'{os.getpid()}-{time.time_ns()}'
+_session = {}
+
+
+def session_processes():
+    """(pid, command line) of the live processes that carry this session's mark, but this one."""
+    mark = f'{SESSION_MARK}={os.environ[SESSION_MARK]}'.encode()
+    found = []
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit() or int(entry) == os.getpid():
+            continue
+        try:
+            with open(f'/proc/{entry}/environ', 'rb') as f:
+                if mark not in f.read().split(b'\0'):
+                    continue
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                found.append((int(entry), f.read().replace(b'\0', b' ').decode(errors='replace').strip()))
+        except OSError:                 # ended meanwhile, or not ours to read
+            continue
+    return found
+
+
+def pytest_sessionstart(session):
+    _session['session'] = session
+
+
+def pytest_terminal_summary(terminalreporter):
+    if not _OUTERMOST:
+        return
+    left = session_processes()
+    if not left:
+        return
+    terminalreporter.section('processes the tests left running (ended now, by PID)', sep='-', red=True)
+    for pid, cmdline in left:
+        terminalreporter.write_line(f'{pid}: {cmdline[:300]}')
+    for pid, _ in left:
+        try:
+            os.kill(pid, signal.SIGTERM)
+        except OSError:
+            pass
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and session_processes():
+        time.sleep(0.1)
+    for pid, _ in session_processes():
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    session = _session.get('session')
+    if not _OUTERMOST or session is None or os.environ.get('UMIS_TEST_NORMAL_EXIT') == '1':
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(int(session.exitstatus))
