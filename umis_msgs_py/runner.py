@@ -1,9 +1,40 @@
 """The main loop every simple node shares: init, build, spin with a timeout, clean up."""
 from __future__ import annotations
 
+import signal
 import sys
 
 from .params import StartupError
+
+
+class StopRequest:
+    """Ctrl-C (SIGINT) or SIGTERM asked the process to end: its loop leaves at its next turn
+    and the nodes are destroyed while the context is still valid. (rclpy's own handlers shut
+    the context down at once, under whatever callback runs: the events executor then logged
+    "[FATAL] Exception in 'timers' callback: ... publisher's context is invalid" at almost
+    every Ctrl-C.) A second signal while the first is served: KeyboardInterrupt, as before
+    (a callback that does not return, a long plan, still ends)."""
+
+    def __init__(self):
+        self.requested = False
+
+    def install(self) -> 'StopRequest':
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+
+def init_ros(args=None) -> StopRequest:
+    """``rclpy.init`` without rclpy's signal handlers, and the process's :class:`StopRequest`."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return StopRequest().install()
 
 
 def spin_node(factory, label: str, on_exit=None, args=None) -> int:
@@ -28,7 +59,7 @@ def spin_nodes(factory, label: str, on_exit=None, args=None) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental.events_executor import EventsExecutor
-    rclpy.init(args=args)
+    stop = init_ros(args)
     nodes = []
     try:
         nodes = factory()
@@ -36,7 +67,7 @@ def spin_nodes(factory, label: str, on_exit=None, args=None) -> int:
         for node in nodes:
             executor.add_node(node)
         freeze_startup_objects()
-        while rclpy.ok():
+        while rclpy.ok() and not stop.requested:
             executor.spin_once(timeout_sec=0.05)   # never without a timeout (rclpy 7.1.6 bug)
     except StartupError as exc:
         print(f'{label}: cannot start: {exc}', file=sys.stderr)

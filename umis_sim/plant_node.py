@@ -31,7 +31,7 @@ from umis_control.model import DescriptionError, load_description
 from umis_msgs_py import topics
 from umis_msgs_py.liveness import freeze_startup_objects, use_liveness_profile
 from umis_msgs_py.params import StartupError, declare_schema
-from umis_msgs_py.runner import log
+from umis_msgs_py.runner import StopRequest, init_ros, log
 from umis_msgs_py.trust import PublisherCheck, expected_publishers, node_name
 from umis_sim.plant import Plant
 from umis_sim.plant_loop import PLANT_PARAMETERS, PlantLoop, plant_options
@@ -42,6 +42,7 @@ _LEVEL = {'ok': DiagnosticStatus.OK, 'warn': DiagnosticStatus.WARN, 'error': Dia
 class PlantNode(Node):
     def __init__(self, with_boards: bool = False, **kwargs):
         super().__init__('plant', namespace='/umis', **kwargs)
+        self.stop = StopRequest()         # main's (SIGINT, SIGTERM); never requested in-process
         self.with_boards = with_boards
         self.bus = None                   # with_boards: the boards' bus node (umis_sim.board_bus_node)
         p = declare_schema(self, PLANT_PARAMETERS)
@@ -137,7 +138,7 @@ class PlantNode(Node):
         self.executor_.spin_once(timeout_sec=max(seconds, 0.0))
 
     def ok(self) -> bool:
-        return rclpy.ok()
+        return rclpy.ok() and not self.stop.requested
 
     def log(self, level: str, text: str):
         log(self.get_logger(), level, text)
@@ -215,11 +216,12 @@ def main(args=None, with_boards=None):
     if with_boards is None:
         with_boards = '--with-boards' in (sys.argv if args is None else args)
     use_liveness_profile()            # before the participant exists
-    rclpy.init(args=args)
+    stop = init_ros(args)
     node = None
     boards = []
     try:
         node = PlantNode(with_boards=with_boards)
+        node.stop = stop
         node.executor_ = EventsExecutor()
         node.executor_.add_node(node)
         if with_boards:
@@ -238,7 +240,7 @@ def main(args=None, with_boards=None):
                 raise
             # shut down (SIGINT) while spinning or publishing: rclpy raises from inside
         try:
-            if rclpy.ok():               # a normal end (duration): the last cycle and figures
+            if rclpy.ok() and not stop.requested:   # a normal end (duration): the last cycle, figures
                 node.loop.finish()
                 node.spin(0.1)
         except Exception:
