@@ -288,9 +288,10 @@ def test_a_request_waits_while_a_predecessors_stream_is_still_listed(model):
     from umis_control.trajectory.stream import SHARED_STREAM_WAIT_CHECKS
     for leaves in (True, False):
         s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+        s.note_reference_publishers(2)                             # its own and the predecessor's
         s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps(list(JOINTS_3_91))}, 0)
         _ticks(s, 0, 9)
-        s.note_reference_publishers(2)                             # its own and the predecessor's
+        assert not s.ready
         out = s.take_request(_small_joints())
         assert _statuses(out) == [] and 'predecessor' in out[0].text
         for check in range(SHARED_STREAM_WAIT_CHECKS - 1):
@@ -299,6 +300,20 @@ def test_a_request_waits_while_a_predecessors_stream_is_still_listed(model):
         assert any('refuses a shared stream' in r.text for r in out if isinstance(r, Log)) is not leaves
         out = _ticks(s, 40, 42)
         assert [(r.state, r.values['goal_id']) for r in _statuses(out)][:1] == [(GoalState.ACCEPTED, 'j1')]
+
+
+def test_requests_that_waited_are_each_answered_once(model):
+    """Several requests deferred at start-up: each is answered once, in order (the records
+    of one were once added to the stream's output twice per request: 2^n records, the node
+    stuck logging)."""
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    for i in range(12):
+        s.take_request(_req(goal_id=f'bad{i}', joints=[1, 2]))
+    s.take_controller_status({'mode': 'holding', 'hold_position': json.dumps(list(JOINTS_3_91))}, 0)
+    out = _ticks(s, 0, 12)
+    rejected = [r.values['goal_id'] for r in _statuses(out) if r.state == GoalState.REJECTED]
+    assert rejected == [f'bad{i}' for i in range(12)]
+    assert len([r for r in out if isinstance(r, Log) and 'rejected' in r.text]) == 12
 
 
 def test_a_move_whose_first_sample_is_refused_is_aborted_before_it_starts(core):

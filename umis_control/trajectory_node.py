@@ -68,6 +68,8 @@ class TrajectoryNode(Node):
 
     # --- inputs: messages to core calls ------------------------------------------------
     def on_clock(self, msg: Clock):
+        if not self.core.ready:           # start-up: is a predecessor's stream still listed?
+            self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE)))
         self.publish(self.core.take_clock(topics.stamp_to_ns(msg.clock)))
 
     def on_controller_status(self, msg: DiagnosticArray):

@@ -201,6 +201,7 @@ class ReferenceStream:
     def take_clock(self, t_ns: int) -> list:
         self.now_ns = t_ns
         self.clocks_since_status += 1
+        self._graph_ready()                     # judged from the start, not at the first request
         self._stream()
         self._mark_idle()
         self._run_deferred()
@@ -370,7 +371,8 @@ class ReferenceStream:
             return
         waiting, self.deferred = self.deferred, []
         for text in waiting:
-            self._out += self.take_request(text)
+            records = self.take_request(text)    # its _flush returns self._out (and empties it):
+            self._out += records                 # `self._out += self.take_request()` doubled it
 
     def _conflict(self, goal_id: str) -> str:
         first = self.goals.first(goal_id)
