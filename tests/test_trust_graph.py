@@ -187,7 +187,15 @@ def test_a_goal_whose_stream_is_refused_ends_aborted_with_the_reason(tmp_path):
     of the goal's move. The goal must end, "aborted", naming the refused stream (it once
     streamed to its end and waited for an end that never came); the arm holds; once the
     second publisher has left, a goal runs again."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from umis_msgs_py import topics
     with holding_graph(tmp_path) as (graph, monitor, env, watch):
+        cleared = []                # the controller's own word that the stream is trusted again
+        monitor.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS,
+            lambda m: cleared.extend(st.message for st in m.status
+                                     if 'only /umis/trajectory publishes again' in st.message),
+            topics.DIAGNOSTICS_QOS)
         out = str(tmp_path / 'second_stream.json')
         rogue = subprocess.Popen([sys.executable, os.path.join(HERE, 'rogue_publisher.py'),
                                   'reference', '30.0', out], env=env)
@@ -207,9 +215,6 @@ def test_a_goal_whose_stream_is_refused_ends_aborted_with_the_reason(tmp_path):
         motion, _ = _motion(watch['states'], t0, watch['states'][-1][0])
         assert motion < MAX_MOTION, motion
         # the rogue gone (killed: its participant's lease at most), the stream is trusted again
-        from umis_msgs_py import topics
-        monitor.spin_until(lambda: monitor.node.count_publishers(topics.REFERENCE) == 1, 60.0, graph,
-                           'the second publisher leaving the graph')
-        monitor.spin(1.0)
+        monitor.spin_until(lambda: cleared, 60.0, graph, 'the controller trusting the stream again')
         rec = monitor.run_goal(lambda: monitor.send_named('reference'), 'reference', graph, timeout=120.0)
         assert rec.state == 'succeeded', (rec.state, rec.reason)
