@@ -80,6 +80,9 @@ def main():
         print(json.dumps({'sent': sent['sent'], 'unmatched': sent['unmatched'], 'died': died,
                           'tracebacks': [n for n, t in logs.items() if 'Traceback' in t],
                           'worst_motion_rad': worst, 'time_went_on': time_went_on,
+                          # where sim time stopped or a node died: each log's last lines, to see why
+                          'log_tails': {} if time_went_on and not died else {
+                              n: [line[:300] for line in t.splitlines()[-12:]] for n, t in sorted(logs.items())},
                           'logged': {n: {'warn': t.count('[WARN]'), 'error': t.count('[ERROR]')}
                                      for n, t in sorted(logs.items())}}))
         return 0

@@ -24,9 +24,9 @@ def test_330_malformed_messages_crash_nothing_move_nothing_and_are_refused_with_
     assert out['unmatched'] == [], out['unmatched']             # every topic reached a subscriber
     assert len(out['sent']) == 13 and sum(out['sent'].values()) == 330
     assert all(n >= 25 for n in out['sent'].values()), out['sent']
-    assert out['died'] == [] and out['tracebacks'] == [], out
+    assert out['died'] == [] and out['tracebacks'] == [], (out['died'], out['tracebacks'], out['log_tails'])
     assert out['worst_motion_rad'] < 5e-3, out['worst_motion_rad']
-    assert out['time_went_on'], 'sim time stopped after the fuzz'
+    assert out['time_went_on'], ('sim time stopped after the fuzz', out['log_tails'])
     logged = out['logged']
     # refusals are logged with their reason by the nodes that received them: the trajectory
     # node (goals, the stream's own statuses), the controller (reports, reference, statuses),
