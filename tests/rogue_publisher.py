@@ -15,6 +15,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -164,8 +165,11 @@ def main():
     node.create_subscription(JointState, topics.PLANT_JOINT_STATES,
                              lambda m: ctx.update(q=list(m.position)), topics.OBSERVED_QOS)
     deadline = time.monotonic() + 120.0
-    while time.monotonic() < deadline and (ctx['first'] is None or ctx['now'] < ctx['first'] + seconds * 1e9):
-        rclpy.spin_once(node, timeout_sec=0.05)
+    try:
+        while time.monotonic() < deadline and (ctx['first'] is None or ctx['now'] < ctx['first'] + seconds * 1e9):
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass                          # ended by SIGINT: the figures so far, a clean exit
     with open(out, 'w') as f:
         json.dump({'created_ns': ctx['created'], 'first_ns': ctx['first'], 'sent': ctx['sent'],
                    'last_ns': ctx['now']}, f)

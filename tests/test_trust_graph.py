@@ -11,6 +11,7 @@ than 5e-3 rad over the next 2 s of sim time; sim time goes on.
 import contextlib
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -208,8 +209,16 @@ def test_a_goal_whose_stream_is_refused_ends_aborted_with_the_reason(tmp_path):
             rec = monitor.run_goal(lambda: monitor.send_named('reference'), 'reference', graph,
                                    timeout=90.0)
         finally:
-            rogue.kill()
-            rogue.wait(timeout=10)
+            # ended cleanly (SIGINT), not killed: the rogue is a reliable subscriber of the
+            # stream it forges, and a SIGKILLed subscriber on Fast DDS's shared-memory transport
+            # once stalled the trajectory node until it left the graph (eProsima/Fast-DDS#5469
+            # reports the like); killed nodes are the fault catalogue's subject, not this test's
+            rogue.send_signal(signal.SIGINT)
+            try:
+                rogue.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                rogue.kill()
+                rogue.wait(timeout=10)
         assert rec.state == 'aborted', (rec.state, rec.reason)
         assert 'reference refused' in rec.reason and '/umis/trajectory/reference' in rec.reason, rec.reason
         motion, _ = _motion(watch['states'], t0, watch['states'][-1][0])
