@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 
 from .params import StartupError
 
@@ -12,11 +13,16 @@ class StopRequest:
     and the nodes are destroyed while the context is still valid. (rclpy's own handlers shut
     the context down at once, under whatever callback runs: the events executor then logged
     "[FATAL] Exception in 'timers' callback: ... publisher's context is invalid" at almost
-    every Ctrl-C.) A second signal while the first is served: KeyboardInterrupt, as before
-    (a callback that does not return, a long plan, still ends)."""
+    every Ctrl-C.) Signals in quick succession are one request (a process group's SIGINT and
+    the launcher's own, for the same stop); one :data:`INSIST_AFTER` s or more after the first
+    (a node that has not ended: Ctrl-C again, the launcher's SIGTERM after 10 s) raises
+    KeyboardInterrupt, as before (a callback that does not return, a long plan, still ends)."""
+
+    INSIST_AFTER = 3.0          # s of wall time: a signal later than this insists
 
     def __init__(self):
         self.requested = False
+        self.first_at = None
 
     def install(self) -> 'StopRequest':
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -24,9 +30,11 @@ class StopRequest:
         return self
 
     def _on_signal(self, signum, frame):
-        if self.requested:
+        now = time.monotonic()
+        if self.requested and now - self.first_at >= self.INSIST_AFTER:
             raise KeyboardInterrupt
-        self.requested = True
+        if not self.requested:
+            self.requested, self.first_at = True, now
 
 
 def init_ros(args=None) -> StopRequest:
