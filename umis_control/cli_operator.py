@@ -23,6 +23,7 @@ EXIT_BAD_INPUT = 2
 EXIT_GRAPH = 4
 DEFAULT_WAIT = 10.0                  # s of wall time to find the graph's node
 DEFAULT_TIMEOUT = 60.0               # s of wall time for an answer (planning takes seconds)
+STATUS_BURST_QUIET = 0.5             # s without a new status: a latched burst has ended
 STATUS_DISCOVERY = 8.0               # s more for `umis status` to see every node and its latched status
 
 
@@ -494,6 +495,10 @@ def cmd_status(args) -> int:
         # a new participant learns of the others over a few announcements: a node not seen yet
         # gets a few more seconds before it is called missing
         client.spin_until(lambda: not _missing(client, args.config) and _statuses_in(client),
+                          STATUS_DISCOVERY)
+        # a latched history comes as a burst, oldest first: its end, before the state is read
+        # (CI once showed every board's first status, "started", over board 5's fault)
+        client.spin_until(lambda: time.monotonic() - client.status_arrival > STATUS_BURST_QUIET,
                           STATUS_DISCOVERY)
         s = read_status(client, args.config)
     finally:

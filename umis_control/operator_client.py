@@ -75,6 +75,8 @@ class OperatorClient:
         self.controller_status = {}
         self.controller_events = []      # the controller's statuses that carry an event (last 100)
         self.board_status = {}           # status name -> (level, message, values)
+        self.board_status_stamps = {}    # a board's status name -> the stamp of the one kept
+        self.status_arrival = 0.0        # monotonic time of the last controller or board status
         self.clock = []                  # (wall s, sim s), the last ones
         self.signals = {}                # topic -> the last messages (newest last)
         n = self.node
@@ -189,6 +191,7 @@ class OperatorClient:
             self.statuses.append((time.monotonic(), self._values(st)))
 
     def _on_controller(self, msg):
+        self.status_arrival = time.monotonic()
         for st in msg.status:
             self.controller_status = dict(self._values(st), message=st.message)
             if self.controller_status.get('event_kind'):
@@ -201,10 +204,16 @@ class OperatorClient:
                 self.board_status[st.name] = (self.topics.level_of(st), st.message, self._values(st))
 
     def _on_board_status(self, axis: int, msg):
-        """A board's own status topic (latched: a client that comes up gets the last one)."""
+        """A board's own status topic (latched: a client that comes up gets its recent history,
+        oldest first, then the live ones): the newest by stamp is the board's state."""
         name = f'umis/joint_board_{axis}'
+        self.status_arrival = time.monotonic()
+        stamp = self.topics.stamp_to_ns(msg.header.stamp)
+        if stamp < self.board_status_stamps.get(name, -1):
+            return
         for st in msg.status:
             if st.name == name:
+                self.board_status_stamps[name] = stamp
                 self.board_status[name] = (self.topics.level_of(st), st.message, self._values(st))
 
     def _on_signal(self, topic: str, msg):
