@@ -115,8 +115,6 @@ class TrajectoryNode(Node):
 
     def on_goal_request(self, msg: String):
         """The goal-request protocol: JSON with the client's goal_id (the core checks it)."""
-        if not self.core.ready:           # just come up: is a predecessor's stream still listed?
-            self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE)))
         self.publish(self.core.take_request(msg.data))
 
     # --- outputs: core records to messages ------------------------------------------------
