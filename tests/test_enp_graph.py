@@ -100,14 +100,18 @@ def _serve_enp(tmp_path, *extra):
     for part in exports[0].split()[1:]:
         k, v = part.split('=')
         env[k] = v
+    said = list(lines)
+
     def end():
+        """Ctrl-C to the launcher's group; what it printed (all of it)."""
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGINT)
             try:
-                p.communicate(timeout=90)
+                said.append(p.communicate(timeout=90)[0] or '')
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=30)
+        return ''.join(said)
     return p, env, end
 
 
@@ -137,8 +141,8 @@ def test_the_operator_commands_drive_the_enp_arm_and_it_holds_under_gravity(tmp_
         code, stopped, err = _cli(env, 'stop')
         assert code in (0, 1), err[-2000:]     # no move left to stop: said so, nothing moves
     finally:
-        end()
-    assert p.returncode == 0
+        said = end()
+    assert p.returncode == 0, said[-4000:]
 
 
 def test_the_enp_line_with_the_exact_model_and_ideal_sensing_stays_on_the_line(tmp_path):

@@ -254,6 +254,11 @@ def test_goals_sent_soon_after_the_trajectory_node_starts_are_never_lost(graph, 
         client.spin_until(lambda: client.goal_state(goal_id, ('succeeded', 'aborted', 'stopped',
                                                               'rejected')) is not None, 60)
         end = client.goal_state(goal_id, ('succeeded', 'aborted', 'stopped', 'rejected'))
+        # a goal without an end (CI, 2 runs of 4): what the nodes said, to find the cause
+        assert end is not None, (f'goal {goal_id} sent {delay} s after restart {i}: no end in 60 s; '
+                                 f'its statuses {client.goal_statuses(goal_id)}\n--- trajectory:\n'
+                                 + graph.log('trajectory')[-3000:] + '\n--- controller:\n'
+                                 + graph.log('controller')[-3000:])
         outcomes.append((delay, end and end['state'], end and end.get('reason')))
         # executed once: one acceptance for the id, no other goal accepted by this node
         assert [v['state'] for v in client.goal_statuses(goal_id)].count('accepted') == 1

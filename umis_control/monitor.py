@@ -76,8 +76,15 @@ class Monitor:
                         os.environ.pop(key, None)
                 domain = int(env['ROS_DOMAIN_ID']) if env.get('ROS_DOMAIN_ID') else None
             from umis_msgs_py.liveness import use_liveness_profile
+            from umis_msgs_py.runner import interrupt_on_signals
+            from rclpy.signals import SignalHandlerOptions
             use_liveness_profile()
-            rclpy.init(args=[], domain_id=domain)
+            # rclpy's handlers shut the context down from their own thread, racing the
+            # launcher's main thread (a spin or a node's teardown on a context gone under it):
+            # Ctrl-C and SIGTERM are a KeyboardInterrupt in the main thread instead, and the
+            # launcher stops its graph, then the context, in order
+            rclpy.init(args=[], domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+            interrupt_on_signals()
             self._owns_context = True
         else:
             self._owns_context = False

@@ -112,7 +112,6 @@ def serve(options: GraphOptions, move: str = 'reference', out=print,
             f'  umis status; umis move {move}; umis pose --watch; umis stop\n'
             f'[umis] Ctrl-C stops the graph')
         sys.stdout.flush()
-        from rclpy.executors import ExternalShutdownException
         try:
             while True:
                 monitor.spin(0.5)
@@ -120,7 +119,7 @@ def serve(options: GraphOptions, move: str = 'reference', out=print,
                 if console is not None and console.poll() is not None:
                     raise GraphError(f'the console exited with code {console.returncode} (see '
                                      f'{os.path.join(graph.log_dir, "console.log")})')
-        except (KeyboardInterrupt, ExternalShutdownException):   # Ctrl-C (rclpy's handler: the latter)
+        except KeyboardInterrupt:         # Ctrl-C or SIGTERM (the monitor's handlers)
             out('[umis] stopping the graph ...')
         finally:
             if console is not None:

@@ -37,6 +37,22 @@ class StopRequest:
             self.requested, self.first_at = True, now
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def interrupt_on_signals():
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread (a launcher's way: it
+    stops what it started, then itself). Only from the main thread, and only where the
+    handler is still the default one (a host such as pytest keeps its own)."""
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for sig, default in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
+        if signal.getsignal(sig) is default:
+            signal.signal(sig, _interrupt)
+
+
 def init_ros(args=None) -> StopRequest:
     """``rclpy.init`` without rclpy's signal handlers, and the process's :class:`StopRequest`."""
     import rclpy
