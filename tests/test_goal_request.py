@@ -348,3 +348,54 @@ def test_json_nested_deeper_than_the_parser_is_refused_not_a_crash(text):
     with pytest.raises(RequestError, match='nested too deep'):
         parse_request(text, 6)
     assert raw_canonical(text) == text
+
+
+def _hold(q):
+    return {'mode': 'holding', 'hold_position': json.dumps(list(q))}
+
+
+def test_a_node_come_up_in_a_running_graph_plans_from_the_newest_hold_not_a_paused_burst(model):
+    """A node restarted into a graph that ran for a while: the latched statuses come in a
+    burst that can pause mid-way (a lost sample awaits its repair), so a few quiet clocks are
+    no proof that the newest hold has come. The node waits for a status published after it came
+    up (stamped at or after its first clock); one older than its first clock by the status
+    period is history. Before, it planned from the hold two goals back and the controller refused
+    the move as a jump."""
+    older, newest = JOINTS_3_91 + [0, 0, 0, 0.02, 0, 0], JOINTS_3_91
+    first = 4000                                              # the node's first clock: t = 10 s
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    s.take_request(_small_joints())
+    s.take_controller_status(_hold(older), 1000 * P)          # the burst's first part
+    out = _ticks(s, first, first + 40)                        # paused: 40 clocks, nothing acted on
+    assert _statuses(out) == [] and not s.ready
+    s.take_controller_status(_hold(newest), 3800 * P)         # the rest, repaired: still history
+    assert _statuses(_ticks(s, first + 41, first + 100)) == []
+    s.take_controller_status(_hold(newest), 4200 * P)         # the controller's periodic status
+    out = _ticks(s, first + 101, first + 160)
+    assert [r.state for r in _statuses(out)][:1] == [GoalState.ACCEPTED]
+    samples = [r for r in out if isinstance(r, Sample)]
+    assert np.allclose(samples[0].trajectory.positions[0], newest)
+
+
+def test_a_node_come_up_in_a_running_graph_goes_on_if_the_controller_no_longer_reports(model):
+    from umis_control.trajectory.stream import LIVE_STATUS_WAIT_NS
+    first = 4000
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    s.take_request(_small_joints())
+    s.take_controller_status(_hold(JOINTS_3_91), 1000 * P)
+    wait = LIVE_STATUS_WAIT_NS // P
+    assert _statuses(_ticks(s, first, first + wait - 1)) == []
+    out = _ticks(s, first + wait, first + wait + 2)
+    assert [r.state for r in _statuses(out)][:1] == [GoalState.ACCEPTED]
+    assert any('no controller status since this node came up' in r.text for r in out if isinstance(r, Log))
+
+
+def test_a_graph_that_has_just_started_has_no_history_to_wait_for(model):
+    # the controller's first status (its first cycle) and the node's first clock a few cycles
+    # apart: acted on after the settle clocks, as before (the lockstep gate needs no more)
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    s.take_request(_small_joints())
+    s.take_controller_status(_hold(JOINTS_3_91), 1 * P)
+    from umis_control.trajectory.stream import DEFERRED_SETTLE_CLOCKS
+    out = _ticks(s, 5, 5 + DEFERRED_SETTLE_CLOCKS)
+    assert [r.state for r in _statuses(out)][:1] == [GoalState.ACCEPTED]

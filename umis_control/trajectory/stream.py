@@ -87,6 +87,12 @@ DEFERRED_SETTLE_CLOCKS = 8   # clocks after the last controller status before de
 # peer checks (0.5 s of wall time apart) that a node come up waits while another publisher is
 # listed on the reference topic: a killed predecessor's lease (8 s) and 2 s more
 SHARED_STREAM_WAIT_CHECKS = 20
+# a node come up in a graph that ran before it: its controller statuses older than its first
+# clock by this much are history (the controller reports at least once per second of sim
+# time, control.status_every), and it waits for one published after it came up ...
+HISTORY_AGE_NS = 1_000_000_000
+# ... for at most this much sim time (a controller that no longer reports): then it goes on
+LIVE_STATUS_WAIT_NS = 3_000_000_000
 
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
@@ -187,6 +193,8 @@ class ReferenceStream:
         self.goals = GoalTable()                # the requests' goal ids, each acted on once
         self.deferred = []                      # requests that came before the graph ran
         self.status_ns = None                   # stamp of the newest controller status taken
+        self.oldest_status_ns = None            # stamp of the oldest one received
+        self.first_clock_ns = None              # the first clock this node received
         self.clocks_since_status = 0
         self.ready = False                      # requests are acted on (see _graph_ready)
         self.stream_shared = False              # another publisher listed on the reference topic
@@ -200,6 +208,8 @@ class ReferenceStream:
 
     def take_clock(self, t_ns: int) -> list:
         self.now_ns = t_ns
+        if self.first_clock_ns is None:
+            self.first_clock_ns = t_ns
         self.clocks_since_status += 1
         self._graph_ready()                     # judged from the start, not at the first request
         self._stream()
@@ -210,6 +220,8 @@ class ReferenceStream:
     def take_controller_status(self, values: Mapping[str, str], t_ns: Optional[int] = None) -> list:
         """``t_ns``: the status's stamp. A status older than one taken already (the latched
         history a node gets when it comes up) does not set the mode or the hold position."""
+        if t_ns is not None and (self.oldest_status_ns is None or t_ns < self.oldest_status_ns):
+            self.oldest_status_ns = t_ns
         if t_ns is not None and self.status_ns is not None and t_ns < self.status_ns:
             return self._flush()
         if t_ns is not None:
@@ -362,8 +374,31 @@ class ReferenceStream:
         if not self.ready:
             alone = not self.stream_shared or self.shared_checks >= SHARED_STREAM_WAIT_CHECKS
             self.ready = (self.now_ns is not None and self.setpoint is not None
-                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and alone)
+                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and alone
+                          and self._history_complete())
         return self.ready
+
+    def _history_complete(self) -> bool:
+        """The hold position taken is the controller's newest. A node come up in a graph that
+        ran before it gets the latched statuses in a burst that can pause mid-way (a lost sample
+        waits for its repair; delivery keeps the order): a pause of a few clocks is no proof of
+        its end, and a move planned from an older hold is refused as a jump (CI: "axis 4 jumps
+        0.0199 rad", two goals back). Such a node waits for a status stamped at or after its
+        first clock: published after it came up, it arrives after the whole history. A graph
+        that has just started has no history: its first status is as young as the clock."""
+        if self.first_clock_ns is None:
+            return False
+        if self.oldest_status_ns is None:       # statuses without a stamp: nothing to order
+            return True
+        joined = self.oldest_status_ns < self.first_clock_ns - HISTORY_AGE_NS
+        if not joined or self.status_ns >= self.first_clock_ns:
+            return True
+        if self.now_ns - self.first_clock_ns >= LIVE_STATUS_WAIT_NS:
+            self._log(Level.INFO, f'no controller status since this node came up '
+                                  f'({LIVE_STATUS_WAIT_NS * 1e-9:g} s of sim time): planning from '
+                                  'the newest latched one')
+            return True
+        return False
 
     def _run_deferred(self):
         """The requests that came before the graph ran, in order, once it runs."""
