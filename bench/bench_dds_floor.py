@@ -315,15 +315,8 @@ def floor_once(cycles: int, folder: str, probe: str, layout: str, recorder: bool
         if 'error' in result:
             raise RuntimeError(result['error'])
     finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs.values():
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
+        from umis_control.launcher import Graph
+        Graph._end(list(procs.values()), 20.0)     # by PID: SIGINT, SIGTERM, SIGKILL
         lease.release()
     budget = _budget_module().budget
     rows = {}
