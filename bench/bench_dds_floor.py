@@ -294,10 +294,20 @@ def _role(name: str, cycles: int, layout: str):
 
 
 # --- the parent ---------------------------------------------------------------------------
-def floor_once(cycles: int, folder: str, probe: str, layout: str, recorder: bool) -> tuple:
+TRANSPORTS = {                             # Fast DDS profile of the floor's processes
+    'shm+udp': None,                       # the package's (umis_msgs_py.liveness.PROFILE)
+    'udp': os.path.join(HERE, 'fastdds_udp_only.xml'),
+}
+
+
+def floor_once(cycles: int, folder: str, probe: str, layout: str, recorder: bool,
+               transport: str = 'shm+udp') -> tuple:
     """(per-process budget rows, wall us per cycle) of one floor run."""
     from umis_msgs_py.isolation import isolated_environment
+    from umis_msgs_py.liveness import PROFILE_VARIABLE
     env, lease = isolated_environment(dict(os.environ))
+    if TRANSPORTS[transport]:
+        env[PROFILE_VARIABLE] = TRANSPORTS[transport]
     env['UMIS_CYCLE_PROBE'] = folder
     env['FLOOR_RECORDER'] = '1' if recorder else '0'
     env['PYTHONPATH'] = os.pathsep.join([probe, os.path.dirname(HERE)]
@@ -329,11 +339,11 @@ def floor_once(cycles: int, folder: str, probe: str, layout: str, recorder: bool
     return rows, result['wall'] * 1e6 / cycles
 
 
-def _report(layout, recorder, floors, graphs, runs):
+def _report(layout, recorder, floors, graphs, runs, transport=''):
     floor = statistics.median(w for _, w in floors)
     target = TARGETS[layout]
     budget_us = PERIOD * 1e6 / target
-    print(f'\n{layout}{" + recorder" if recorder else ""}, median of {runs} runs '
+    print(f'\n{layout}{" + recorder" if recorder else ""}{f", {transport} only" if transport == "udp" else ""}, median of {runs} runs '
           f'({os.cpu_count()} cores); issue 16\'s target {target:g}x: the cycle in {budget_us:.0f} us')
     print(f'  floor (the hand-offs, nothing computed): {floor:6.0f} us per cycle, real-time factor '
           f'{PERIOD * 1e6 / floor:.2f}')
@@ -368,6 +378,9 @@ def main():
     p.add_argument('--recorder', action='store_true', help='a recorder-like subscriber (and the '
                    'graph with the MCAP recorder)')
     p.add_argument('--no-graph', action='store_true', help='the floor only')
+    p.add_argument('--transports', default='shm+udp', help='comma-separated, of: '
+                   f'{", ".join(TRANSPORTS)}: each floor run once per transport, interleaved '
+                   '(the graph with its own profile)')
     p.add_argument('--role', help=argparse.SUPPRESS)
     a = p.parse_args()
     layouts = [x.strip() for x in a.layouts.split(',') if x.strip()]
@@ -378,16 +391,21 @@ def main():
         return _role(a.role, a.cycles, layouts[0])
     if a.runs < 1 or a.cycles < 1:
         p.error('--runs and --cycles: at least 1')
+    transports = [x.strip() for x in a.transports.split(',') if x.strip()]
+    if not transports or any(x not in TRANSPORTS for x in transports):
+        p.error(f'--transports: of {list(TRANSPORTS)}, got {a.transports!r}')
     module = _budget_module()
     from umis_control.launcher import GraphOptions
-    floors = {x: [] for x in layouts}
+    floors = {(x, t): [] for x in layouts for t in transports}
     graphs = {x: [] for x in layouts}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(a.runs):                # interleaved: machine noise hits all alike
             for x in layouts:
-                floors[x].append(floor_once(a.cycles, tempfile.mkdtemp(dir=tmp), module.PROBE, x,
-                                            a.recorder))
-                line = f'run {i + 1}, {x}: floor {floors[x][-1][1]:.0f} us per cycle'
+                line = f'run {i + 1}, {x}: floor'
+                for t in transports:
+                    floors[x, t].append(floor_once(a.cycles, tempfile.mkdtemp(dir=tmp), module.PROBE,
+                                                   x, a.recorder, t))
+                    line += f' {floors[x, t][-1][1]:.0f} us per cycle ({t})'
                 if not a.no_graph:
                     options = dict(LAYOUTS[x])
                     if a.recorder:
@@ -396,7 +414,13 @@ def main():
                     line += f', graph {graphs[x][-1][1]:.0f} us'
                 print(line, file=sys.stderr, flush=True)
     for x in layouts:
-        _report(x, a.recorder, floors[x], graphs[x], a.runs)
+        for t in transports:
+            _report(x, a.recorder, floors[x, t], graphs[x], a.runs,
+                    '' if transports == ['shm+udp'] else t)
+        if len(transports) > 1:
+            walls = {t: statistics.median(w for _, w in floors[x, t]) for t in transports}
+            print(f'  {x}: floor per transport, us per cycle: '
+                  + ', '.join(f'{t} {w:.0f} (x{w / walls[transports[0]]:.2f})' for t, w in walls.items()))
 
 
 if __name__ == '__main__':
