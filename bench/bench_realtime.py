@@ -37,7 +37,7 @@ def main():
         realtime.append(r)
         f = r.get('realtime') or {}
         print(f"run {i + 1}: {r['state']:10s} late {f.get('late_cycles')} of {f.get('cycles')}, worst "
-              f"{f.get('worst_lateness_ms')} ms, stale-command cycles {f.get('stale_command_cycles')}, "
+              f"{f.get('worst_lateness_ms')} ms, slipped {f.get('slipped_ms')} ms, stale-command cycles {f.get('stale_command_cycles')}, "
               f"oldest command {f.get('max_command_age_ms')} ms  {r.get('reason', '')[:80]}", flush=True)
         if i % 3 == 0:
             s = umis_up(*rec)

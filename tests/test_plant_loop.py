@@ -225,3 +225,31 @@ def test_parameters_and_options():
         PLANT_PARAMETERS.validate({'mode': 'fast'})
     with pytest.raises(ParameterError, match='parameter payload_mass: must be >= 0.0'):
         PLANT_PARAMETERS.validate({'payload_mass': -1.0})
+
+
+def test_real_time_slips_after_a_late_cycle_instead_of_bursting_the_missed_frames():
+    """A cycle more than a period late (the plant held up 100 ms): sim time falls behind the
+    wall clock by that much, said in the figures, and the next frames keep their period.
+    Sending the 100 missed frames back to back made commands answered in time look several
+    cycles old in sim time (a boards' watchdog tripped after a 4 ms late cycle)."""
+    class Timed(Ports):
+        slowed = False
+
+        def spin(self, seconds):
+            self.now += max(seconds, 1e-6)
+            self.on_spin(self)
+
+        def publish_frame(self, cycle, t_ns, samples):
+            self.frames.append((cycle, t_ns, self.now))
+
+    def on_spin(p):
+        if p.loop.cycle == 2 and not p.slowed:
+            p.slowed, p.now = True, p.now + 0.1          # one slow moment: 100 periods late
+    ports = Timed(on_spin)
+    loop = _loop(ports, mode='realtime', duration=12 * 0.001)     # 12 cycles of 1 ms
+    loop.run()
+    walls = [f[2] for f in ports.frames]
+    gaps = np.diff(walls[3:])                            # the frames after the slow one
+    assert len(gaps) >= 6 and gaps.min() > 0.9e-3, gaps
+    assert loop.late_cycles == 1 and 0.099 < loop.slipped < 0.101
+    assert loop.figures()['slipped_ms'] == round(loop.slipped * 1e3, 3)

@@ -177,6 +177,7 @@ class Monitor:
         return {'cycles': int(num(plant, 'cycles')) if 'cycles' in plant else None,
                 'late_cycles': int(num(plant, 'late_cycles')) if 'late_cycles' in plant else None,
                 'worst_lateness_ms': num(plant, 'worst_lateness_ms'),
+                'slipped_ms': num(plant, 'slipped_ms'),
                 'stale_command_cycles': int(sum(num(b, 'stale_cycles') for b in boards)) if boards else None,
                 'max_command_age_ms': max((num(b, 'max_command_age_ms') for b in boards), default=float('nan'))}
 

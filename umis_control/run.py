@@ -177,7 +177,7 @@ def print_up(result: dict):
     if result.get('realtime'):
         f = result['realtime']
         print(f"  real time: {f['late_cycles']} late cycles of {f['cycles']} (worst lateness "
-              f"{f['worst_lateness_ms']:.2f} ms); boards drove {f['stale_command_cycles']} cycles on a "
+              f"{f['worst_lateness_ms']:.2f} ms; sim time slipped {f['slipped_ms']:.1f} ms behind); boards drove {f['stale_command_cycles']} cycles on a "
               f"command not renewed (oldest {f['max_command_age_ms']:.2f} ms; watchdog 10 ms)")
     if result.get('recording'):
         r = result.get('recorder') or {}

@@ -94,6 +94,7 @@ class PlantLoop:
         self.cycle_period_ns = int(round(plant.options.time_step * periods_per_cycle * 1e9))
         self.late_cycles = 0
         self.worst_lateness = 0.0              # wall s past a cycle's deadline (real time)
+        self.slipped = 0.0                     # wall s sim time fell behind after late cycles
         self.collector = DriveCollector(self.dof, periods_per_cycle)
         self.recorder_progress_ns = -1
         self.recorder_gone = False
@@ -186,6 +187,7 @@ class PlantLoop:
         return {'sim_time': round(self.plant.time, 4), 'cycles': self.cycle,
                 'late_cycles': self.late_cycles,
                 'worst_lateness_ms': round(self.worst_lateness * 1e3, 3),
+                'slipped_ms': round(self.slipped * 1e3, 3),
                 'refused_drives': self.refused_drives}
 
     def lost_boards(self) -> str:
@@ -314,7 +316,15 @@ class PlantLoop:
             lateness = now - deadline
             self.worst_lateness = max(self.worst_lateness, lateness)
             if lateness > period:
+                # more than a cycle behind: sim time slips behind the wall clock by the
+                # lateness, and the next frames keep their period. Catching up instead sent
+                # the missed frames back to back, faster than any controller can answer: a
+                # command answered in time looked several cycles old in sim time, and a late
+                # plant cycle of 4 ms tripped the boards' 10 ms watchdog (2 of 10 runs)
                 self.late_cycles += 1
+                self.slipped += lateness
+                t0 += lateness
+                deadline = now
             if now - last_report > 1.0:           # the figures survive a SIGINT stop
                 last_report = now
                 ports.diagnostics('warn' if self.late_cycles else 'ok', 'real time', **self.figures())
