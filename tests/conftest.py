@@ -52,6 +52,28 @@ def bullet(model):
             pybullet.disconnect(client)
 
 
+# A test that never returns (a deadlock inside the middleware's C code, where no Python signal
+# handler runs: CI once hung on a participant's destruction in this process) ends the session
+# after this long, with every thread's traceback in HUNG_TEST_REPORT and on stderr, instead of
+# holding CI to its 90 min. The longest test takes about 5 min on a loaded 2-core machine.
+TEST_HARD_LIMIT_S = 1500
+HUNG_TEST_REPORT = os.path.join(tempfile.gettempdir(), 'umis-hung-test-tracebacks.txt')
+
+
+@pytest.fixture(autouse=True)
+def _hard_time_limit(request):
+    import faulthandler
+    report = open(HUNG_TEST_REPORT, 'w')
+    report.write(f'{request.node.nodeid}: still running after {TEST_HARD_LIMIT_S} s; the threads:\n')
+    report.flush()
+    faulthandler.dump_traceback_later(TEST_HARD_LIMIT_S, exit=True, file=report)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        report.close()
+
+
 def ros_test_env():
     """Environment for a test's ROS processes: own domain, localhost-only discovery."""
     env = dict(os.environ)

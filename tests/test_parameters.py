@@ -1,6 +1,5 @@
 """Parameter schemas: validated once, the bad value named; the descriptor carries the ranges."""
 import os
-import random
 
 import pytest
 
@@ -51,9 +50,11 @@ def test_declared_on_a_node_with_ranges_and_refused_at_start():
     from rclpy.node import Node
     from rclpy.parameter import Parameter as RosParameter
     from umis_msgs_py.params import StartupError, declare_schema
+    from umis_msgs_py.isolation import lease_domain
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    lease = lease_domain()          # a domain of its own: no other test's participants on it
     context = Context()
-    rclpy.init(context=context, domain_id=random.Random(os.getpid()).randint(30, 99))
+    rclpy.init(context=context, domain_id=lease.domain)
     try:
         node = Node('schema_test', context=context, start_parameter_services=False)
         p = declare_schema(node, SCHEMA, latency=0)
@@ -72,6 +73,7 @@ def test_declared_on_a_node_with_ranges_and_refused_at_start():
             node.destroy_node()
     finally:
         rclpy.shutdown(context=context)
+        lease.release()
 
 
 def test_log_levels_and_throttling_can_alternate_through_one_helper():
@@ -85,24 +87,41 @@ def test_log_levels_and_throttling_can_alternate_through_one_helper():
         log(logger, level, f'{level} {throttled}', throttled=throttled)
 
 
+STRING_VALUES_CHILD = """
+import json, os, sys
+import rclpy
+from rclpy.node import Node
+from umis_control.launcher import _ros_args
+values = json.loads(sys.argv[1])
+rclpy.init(args=['test', *_ros_args(values)], domain_id=int(os.environ['ROS_DOMAIN_ID']))
+node = Node('args_test', start_parameter_services=False)
+defaults = {str: 'default', list: ['default'], bool: False, int: 0}
+for k, v in values.items():
+    node.declare_parameter(k, defaults[type(v)])     # the value must come from the args
+    got = node.get_parameter(k).value
+    assert got == v, (k, got, v)
+node.destroy_node()
+rclpy.shutdown()
+print('ok')
+"""
+
+
 @pytest.mark.graph
 def test_string_values_reach_the_node_as_given_whatever_they_hold():
-    """`umis record -o '*'` used to die in rcl (an unquoted `*` is a YAML alias)."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.node import Node
-    from umis_control.launcher import _ros_args
+    """`umis record -o '*'` used to die in rcl (an unquoted `*` is a YAML alias). The node runs
+    in a child process on a domain of its own: a participant destroyed in the test session's
+    process once never returned (Fast DDS's set_listener, waiting on a discovery callback of a
+    participant of another test's graph on the shared test domain), and CI hung."""
+    import json
+    import subprocess
+    import sys
+    from umis_msgs_py.isolation import isolated_environment
     values = {'star': '*', 'empty': '', 'colon': 'a: b', 'bracket': '[x', 'quote': "it's \"q\"",
               'list': ['*', 'a: b', ''], 'number_text': '1e3', 'flag': True, 'count': 3}
-    context = Context()
-    rclpy.init(context=context, args=['test', *_ros_args(values)],
-               domain_id=random.Random(os.getpid()).randint(30, 99))
+    env, lease = isolated_environment(dict(os.environ))
     try:
-        node = Node('args_test', context=context, start_parameter_services=False)
-        defaults = {str: 'default', list: ['default'], bool: False, int: 0}
-        for k, v in values.items():
-            node.declare_parameter(k, defaults[type(v)])     # the value must come from the args
-            assert node.get_parameter(k).value == v, k
-        node.destroy_node()
+        r = subprocess.run([sys.executable, '-c', STRING_VALUES_CHILD, json.dumps(values)], env=env,
+                           capture_output=True, text=True, timeout=120)
     finally:
-        rclpy.shutdown(context=context)
+        lease.release()
+    assert r.returncode == 0 and r.stdout.strip().endswith('ok'), r.stdout + r.stderr

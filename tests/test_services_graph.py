@@ -21,7 +21,11 @@ def test_a_hundred_concurrent_resets_all_get_their_reply():
     from std_srvs.srv import Trigger
     from umis_control.launcher import _ros_args
     from umis_msgs_py import topics
-    env = ros_test_env()
+    from umis_msgs_py.isolation import isolated_environment
+    # a domain of its own: this process's participant meets only the board (one destroyed in
+    # the test session's process while another test's participants were being discovered on
+    # the shared test domain once never returned: Fast DDS's set_listener)
+    env, lease = isolated_environment(ros_test_env())
     board = subprocess.Popen([os.path.join(BIN, 'joint_board'), *_ros_args({'axis': 2})], env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     context = Context()
@@ -53,4 +57,5 @@ def test_a_hundred_concurrent_resets_all_get_their_reply():
         except subprocess.TimeoutExpired:
             board.kill()
             board.wait(timeout=10)
+        lease.release()
     assert 'Traceback' not in board.stderr.read()
