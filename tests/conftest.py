@@ -54,10 +54,10 @@ def bullet(model):
 
 # A test that never returns (a deadlock inside the middleware's C code, where no Python signal
 # handler runs: CI once hung on a participant's destruction in this process) ends the session
-# after this long, with every thread's traceback in HUNG_TEST_REPORT and on stderr, instead of
+# after this long, with every thread's traceback in HUNG_TEST_REPORT, instead of
 # holding CI to its 90 min. The longest test takes about 5 min on a loaded 2-core machine.
 TEST_HARD_LIMIT_S = 1500
-HUNG_TEST_REPORT = os.path.join(tempfile.gettempdir(), 'umis-hung-test-tracebacks.txt')
+HUNG_TEST_REPORT = os.path.join(tempfile.gettempdir(), f'umis-hung-test-{os.getpid()}.txt')
 
 
 @pytest.fixture(autouse=True)
@@ -72,6 +72,10 @@ def _hard_time_limit(request):
     finally:
         faulthandler.cancel_dump_traceback_later()
         report.close()
+        try:                        # it returned: nothing to report
+            os.remove(HUNG_TEST_REPORT)
+        except OSError:
+            pass
 
 
 def ros_test_env():
