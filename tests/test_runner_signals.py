@@ -55,3 +55,27 @@ def test_a_signal_after_the_insist_time_interrupts_the_node():
 def test_the_launcher_takes_sigint_and_sigterm_as_an_interrupt():
     for sig in ('SIGINT', 'SIGTERM'):
         assert _run(LAUNCHER.format(sig=sig)) == ['interrupted'], sig
+
+
+INSIDE_SPIN = textwrap.dedent('''
+    import os, signal
+    from umis_msgs_py.runner import interrupt_on_signals, spin_once_interruptible
+    interrupt_on_signals()
+
+    class Executor:                   # a spin whose callback takes the signal
+        def spin_once(self, timeout_sec):
+            os.kill(os.getpid(), signal.{sig})
+            print('callback returned', flush=True)
+    try:
+        spin_once_interruptible(Executor(), 0.01)
+        print('not interrupted', flush=True)
+    except KeyboardInterrupt:
+        print('interrupted', flush=True)
+''')
+
+
+def test_the_launcher_interrupt_comes_out_after_the_spin_never_inside_it():
+    # raised inside the executor's callback it came out of pybind11 as a RuntimeError and
+    # `umis up --serve` exited 1 at Ctrl-C (CI)
+    for sig in ('SIGINT', 'SIGTERM'):
+        assert _run(INSIDE_SPIN.format(sig=sig)) == ['callback returned', 'interrupted'], sig

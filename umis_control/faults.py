@@ -21,6 +21,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from umis_msgs_py.liveness import LEASE_DURATION
+from umis_msgs_py.runner import spin_once_interruptible
 
 from .launcher import GraphError, GraphOptions, started_graph
 
@@ -73,7 +74,7 @@ def _inject_board_fault(axis):
         future = client.call_async(Trigger.Request())
         end = time.monotonic() + 10.0
         while not future.done() and time.monotonic() < end:
-            monitor.executor.spin_once(timeout_sec=0.02)
+            spin_once_interruptible(monitor.executor, 0.02)
         ctx['service_reply'] = future.result().message if future.done() else 'no reply'
     return inject
 
@@ -317,7 +318,7 @@ def run_fault(case: FaultCase, workdir: str, env: Optional[dict] = None, progres
         last_sim_change = time.monotonic()
         last_sim = monitor.last_true[0]
         while time.monotonic() - inject_wall < WALL_LIMIT:
-            monitor.executor.spin_once(timeout_sec=0.02)
+            spin_once_interruptible(monitor.executor, 0.02)
             alive_others()
             now = monitor.last_true[0]
             if now != last_sim:

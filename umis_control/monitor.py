@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Optional
 
 import numpy as np
 
+from umis_msgs_py.runner import spin_once_interruptible
+
 if TYPE_CHECKING:                    # the launcher imports this module
     from .launcher import Graph
 
@@ -184,14 +186,14 @@ class Monitor:
     def spin(self, seconds: float):
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=min(0.02, max(0.001, end - time.monotonic())))
+            spin_once_interruptible(self.executor, min(0.02, max(0.001, end - time.monotonic())))
 
     def spin_until(self, predicate, timeout: float, graph: Optional[Graph] = None, what: str = ''):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             if predicate():
                 return True
-            self.executor.spin_once(timeout_sec=0.02)
+            spin_once_interruptible(self.executor, 0.02)
             if graph is not None:
                 graph.check_alive()
         if predicate():
@@ -226,7 +228,7 @@ class Monitor:
         if publisher not in self._matched:
             end = time.monotonic() + timeout
             while publisher.get_subscription_count() < 1 and time.monotonic() < end:
-                self.executor.spin_once(timeout_sec=0.02)
+                spin_once_interruptible(self.executor, 0.02)
             self.spin(0.3)            # let the subscriber match back (it drops what comes before)
             if publisher.get_subscription_count() < 1:
                 raise GraphError(f'nobody subscribes to {publisher.topic_name} within {timeout:g} s '

@@ -37,14 +37,37 @@ class StopRequest:
             self.requested, self.first_at = True, now
 
 
+class _Interrupt:
+    requested = False           # a signal came: the next turn out of a spin raises
+    in_spin = 0                 # inside the executor's C++ code (a callback it calls)
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    _Interrupt.requested = True
+    if not _Interrupt.in_spin:
+        raise KeyboardInterrupt
+    # inside spin_once: a KeyboardInterrupt raised in a callback the executor calls comes out
+    # of pybind11 as "RuntimeError: Unable to convert call argument" (CI: `umis up --serve`
+    # exited 1 at Ctrl-C); spin_once_interruptible raises it once the spin has returned
+
+
+def spin_once_interruptible(executor, timeout_sec: float):
+    """``executor.spin_once`` where Ctrl-C or SIGTERM (:func:`interrupt_on_signals`) comes out
+    as a KeyboardInterrupt after the spin has returned, never inside the executor."""
+    _Interrupt.in_spin += 1
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        _Interrupt.in_spin -= 1
+    if _Interrupt.requested:
+        raise KeyboardInterrupt
 
 
 def interrupt_on_signals():
     """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread (a launcher's way: it
-    stops what it started, then itself). Only from the main thread, and only where the
-    handler is still the default one (a host such as pytest keeps its own)."""
+    stops what it started, then itself), outside the executor (:func:`spin_once_interruptible`).
+    Only from the main thread, and only where the handler is still the default one (a host
+    such as pytest keeps its own)."""
     import threading
     if threading.current_thread() is not threading.main_thread():
         return
