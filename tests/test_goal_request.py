@@ -399,3 +399,37 @@ def test_a_graph_that_has_just_started_has_no_history_to_wait_for(model):
     from umis_control.trajectory.stream import DEFERRED_SETTLE_CLOCKS
     out = _ticks(s, 5, 5 + DEFERRED_SETTLE_CLOCKS)
     assert [r.state for r in _statuses(out)][:1] == [GoalState.ACCEPTED]
+
+
+def test_a_move_the_controller_never_takes_ends_aborted_naming_that(model):
+    """CI: a restarted trajectory node's goal was accepted and streamed, and the controller's
+    reader never got a sample of it (a discovery match missing on one side): the goal had no
+    end for 60 s while the controller's periodic statuses said it held. Now the first status
+    stamped half a second after the start that does not name the move ends it aborted."""
+    from umis_control.trajectory.stream import STREAM_TAKEN_GRACE_NS
+    def five_second_goal():
+        return _req(goal_id='j1', joints=list(JOINTS_3_91 + [0, 0, 0, 0.01, 0, 0]), duration=5.0)
+
+    s = _stream(model)
+    out = s.take_request(five_second_goal())
+    out += _ticks(s, 9, 40)
+    start = int(_statuses(out)[0].values['start_ns'])
+    hold = dict(_hold(JOINTS_3_91), move_id='')
+    # statuses up to the grace after the start do not end it (real time may skip late instants)
+    assert _statuses(s.take_controller_status(hold, start)) == []
+    assert _statuses(s.take_controller_status(hold, start + STREAM_TAKEN_GRACE_NS - P)) == []
+    # the controller tracking it: its statuses name the move, nothing ends
+    s2 = _stream(model)
+    out2 = s2.take_request(five_second_goal()) + _ticks(s2, 9, 40)
+    start2 = int(_statuses(out2)[0].values['start_ns'])
+    tracking = dict(_hold(JOINTS_3_91), mode='tracking', move_id=str(start2))
+    assert _statuses(s2.take_controller_status(tracking, start2 + 2 * STREAM_TAKEN_GRACE_NS)) == []
+    assert s2.move is not None
+    # the periodic status a second after the start, holding another move: aborted, named
+    out = s.take_controller_status(dict(hold, move_id='12345'), start + 2 * STREAM_TAKEN_GRACE_NS)
+    st = _statuses(out)
+    assert [(r.state, r.values['goal_id']) for r in st] == [(GoalState.ABORTED, 'j1')]
+    assert "the controller did not take this goal's stream" in st[0].reason and 'move 12345' in st[0].reason
+    assert s.move is None
+    after = _ticks(s, 41, 60)                                 # the stream goes on with "no move"
+    assert not any(isinstance(r, Sample) for r in after) and any(isinstance(r, Idle) for r in after)

@@ -94,6 +94,13 @@ HISTORY_AGE_NS = 1_000_000_000
 # ... for at most this much sim time (a controller that no longer reports): then it goes on
 LIVE_STATUS_WAIT_NS = 3_000_000_000
 
+# a move whose start the controller's statuses have passed by this much of sim time without
+# naming it (holding, another move or none): the controller has not taken its stream (its
+# reader has not matched this node's publisher: CI saw a restarted node's samples never reach
+# it). In lockstep the controller starts the move at its first instant; real time may skip a
+# few late instants first
+STREAM_TAKEN_GRACE_NS = 500_000_000
+
 # a peer that leaves the graph: what follows for the arm
 PEER_CONSEQUENCES = {'controller': 'the boards brake on their watchdog',
                      'plant': 'sim time stopped'}
@@ -257,7 +264,24 @@ class ReferenceStream:
         elif kind == Event.STOPPED or (kind == Event.ABORTED and ours):
             self.move = None                    # aborted: outside its tolerances, the controller holds
             self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id, **errors)
+        elif not ours and t_ns is not None and t_ns >= move.start_ns + STREAM_TAKEN_GRACE_NS:
+            self._not_taken(move, t_ns, values)
         return self._flush()
+
+    def _not_taken(self, move: _Move, t_ns: int, values: Mapping[str, str]):
+        """The controller's status, stamped well after the move's start, does not name the
+        move: none of its samples reached the controller. The goal ends aborted, naming that,
+        rather than streaming a move nobody follows and never ending (the arm holds)."""
+        self.move = None
+        other = values.get('move_id', '')
+        reason = (f'the controller did not take this goal\'s stream: its status at t = {t_ns * 1e-9:.4f} s '
+                  f'({values.get("mode", "?")}, move {other or "none"}) is '
+                  f'{(t_ns - move.start_ns) * 1e-9:.3f} s after the move\'s start at '
+                  f't = {move.start_ns * 1e-9:.4f} s: no reference sample of it reached the controller '
+                  '(its subscription has not matched this node\'s publisher, or it refused the stream: '
+                  'see its log); the arm holds')
+        self._log(Level.ERROR, f'goal {move.goal_id}: {reason}')
+        self._status(GoalState.ABORTED, Level.ERROR, reason, goal_id=move.goal_id)
 
     def check_peers(self, present: Mapping[str, bool]) -> list:
         """``present``: for each name of :data:`PEER_CONSEQUENCES`, is it on the graph now."""
