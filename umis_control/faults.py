@@ -45,6 +45,10 @@ class FaultCase:
     check: Callable                             # (outcome) -> list of unmet promises
     options: dict = field(default_factory=dict)  # GraphOptions changes
     cause: str = ''                             # text the first report must contain
+    # a fault a service injects: it takes effect when the board takes the request (its first
+    # fault report, stamped with its cycle), some sim time after the call under load (CI:
+    # 107 ms); detection is timed from there
+    onset_board: int = 0
 
 
 def _nothing(graph, monitor, ctx):
@@ -242,7 +246,7 @@ CATALOGUE = [
               {'record': '<tmp>'}, 'recorder'),
     FaultCase('board_fault_injected', 'joint_board_3 drive fault (inject_fault service)',
               'the move aborts naming joint_board_3 in fault; the arm holds', _inject_board_fault(3),
-              _check_board_fault(3), {}, 'joint_board_3'),
+              _check_board_fault(3), {}, 'joint_board_3', onset_board=3),
     FaultCase('bus_drops', '5% of the commands lost on the bus (seeded), from 1 s into the move',
               'the watchdog (4 cycles) rides through; the move succeeds; the drops are counted in '
               "the boards' diagnostics", _nothing, _check_light_drops, _link(inject_drop_rate=0.05), ''),
@@ -353,6 +357,11 @@ def _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0
                       [(t, 's', 0, r) for t, s, r, _ in statuses if s == 'aborted'] +
                       [(t, 'p', 0, m) for t, m in plant] + [(t, 'b', 0, m) for t, m in board_faults])]
     named = _first_after(reports, inject_sim, lambda text: case.cause in text) if case.cause else None
+    onset = inject_sim
+    if case.onset_board:
+        own = [t for t, name, lv, _ in diags if name == f'umis/joint_board_{case.onset_board}'
+               and lv >= 2 and t >= inject_sim - 1e-9]
+        onset = min(own) if own else inject_sim
     true = monitor.data['true']
     times = sorted(t for t in true if t * 1e-9 >= inject_sim - 1e-9)
     motion = motion_after_detection = None
@@ -367,7 +376,8 @@ def _outcome(case, monitor, diags, ctx, inject_sim, first_status, options, wall0
     out = {
         'fault': case.name, 'what': case.what, 'expected': case.expected,
         'inject_sim': round(inject_sim, 4),
-        'detection_ms': round((named[0] - inject_sim) * 1e3, 2) if named else None,
+        'onset_sim': round(onset, 4),                  # the fault took effect (a service: later)
+        'detection_ms': round((named[0] - onset) * 1e3, 2) if named else None,
         'max_motion_rad': motion,                       # from the injection on
         'max_motion_after_detection_rad': motion_after_detection,
         'stopped_by': 'controller' if stops else '',
