@@ -47,7 +47,7 @@ class FaultCase:
     cause: str = ''                             # text the first report must contain
     # a fault a service injects: it takes effect when the board takes the request (its first
     # fault report, stamped with its cycle), some sim time after the call under load (CI:
-    # 107 ms); detection is timed from there
+    # more than the detection itself); detection is timed from there
     onset_board: int = 0
 
 
