@@ -6,6 +6,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 NODE = textwrap.dedent('''
     import os, signal, time
     from umis_msgs_py.runner import StopRequest
@@ -79,3 +81,33 @@ def test_the_launcher_interrupt_comes_out_after_the_spin_never_inside_it():
     # `umis up --serve` exited 1 at Ctrl-C (CI)
     for sig in ('SIGINT', 'SIGTERM'):
         assert _run(INSIDE_SPIN.format(sig=sig)) == ['callback returned', 'interrupted'], sig
+
+
+@pytest.mark.graph            # a ROS participant (on a leased domain of its own, nobody else on it)
+@pytest.mark.parametrize('command', [['move', 'reference', '--wait', '60'], ['pose', '--watch', '--wait', '60']])
+def test_ctrl_c_ends_an_operator_command_that_waits_for_a_graph(command):
+    """An operator command waiting for a graph (here: none on its domain) ends at Ctrl-C, exit
+    130, saying so (not that nodes were stopped: it started none)."""
+    import os
+    import signal
+    import time
+    from umis_msgs_py.isolation import lease_domain
+    lease = lease_domain()
+    try:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(lease.domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+        p = subprocess.Popen([sys.executable, '-m', 'umis_control.cli', *command], env=env, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        try:
+            time.sleep(4.0)                  # up and waiting (rclpy's start-up: about 1 s)
+            assert p.poll() is None, p.communicate()
+            p.send_signal(signal.SIGINT)
+            out, err = p.communicate(timeout=15)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    finally:
+        lease.release()
+    assert p.returncode == 130, (out, err)
+    assert f'umis {command[0]}: interrupted' in err and 'node started' not in err and 'Traceback' not in err, err

@@ -568,6 +568,10 @@ class _ResultsOnStdout:
         return False
 
 
+# the commands that start nodes of their own (the others only join a running graph)
+GRAPH_STARTING_COMMANDS = ('up', 'demo', 'faults', 'sweep', 'replay', 'record', 'console', 'bridge')
+
+
 def main(argv=None) -> int:
     with _ResultsOnStdout():
         return _main(argv)
@@ -601,7 +605,9 @@ def _main(argv=None) -> int:
         print(f'umis {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print(f'umis {args.command}: interrupted; every node started was stopped', file=sys.stderr)
+        started = args.command in GRAPH_STARTING_COMMANDS
+        print(f'umis {args.command}: interrupted' + ('; every node started was stopped' if started
+                                                    else ''), file=sys.stderr)
         return 130
 
 
