@@ -78,10 +78,39 @@ def _hard_time_limit(request):
             pass
 
 
+# the tests' own domains (umis up's are 100..199), taken round robin from a point of the
+# session's: each call of ros_test_env has one of its own. One domain for the whole session
+# (as before) had a test's participants discover, or drop at their lease's end, those of the
+# earlier tests' killed processes: CI hung once in Fast DDS destroying an in-process
+# participant while its discovery thread took such a change (a deadlock of Fast DDS 2.14)
+TEST_DOMAINS = tuple(range(30, 100)) + tuple(range(200, 233))
+_domain_cursor = [random.Random(os.getpid()).randrange(len(TEST_DOMAINS))]
+_test_leases = []          # held until the test that took them ends (module graphs: their
+                           # participants' ports keep the domain busy after that)
+
+
+def _test_domain() -> int:
+    from umis_msgs_py.isolation import lease_domain
+    start = _domain_cursor[0]
+    order = TEST_DOMAINS[start:] + TEST_DOMAINS[:start]
+    lease = lease_domain(candidates=order)     # free: no lock, no participant on this host
+    _domain_cursor[0] = (TEST_DOMAINS.index(lease.domain) + 1) % len(TEST_DOMAINS)
+    _test_leases.append(lease)
+    return lease.domain
+
+
+@pytest.fixture(autouse=True)
+def _release_test_domains():
+    yield
+    while _test_leases:
+        _test_leases.pop().release()
+
+
 def ros_test_env():
-    """Environment for a test's ROS processes: own domain, localhost-only discovery."""
+    """Environment for a test's ROS processes: a domain of its own (each call: a free one,
+    not used lately in this session), localhost-only discovery."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid()).randint(30, 99))
+    env['ROS_DOMAIN_ID'] = str(_test_domain())
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_LOCALHOST_ONLY'] = '1'
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'

@@ -234,7 +234,7 @@ def test_replay_republishes_a_window_on_sim_time_with_the_recorded_qos(recorded_
 def test_sigkill_loses_at_most_the_last_second_and_recover_saves_the_rest(ros_env, tmp_path, capsys, monkeypatch):
     # last in the file and on a domain of its own: a SIGKILLed participant may leave Fast DDS
     # shared-memory ports behind, which must not disturb the discovery of later tests
-    env = dict(ros_env, ROS_DOMAIN_ID=str((int(ros_env['ROS_DOMAIN_ID']) + 70) % 232))
+    env = ros_test_env()
     monkeypatch.setenv('ROS_DOMAIN_ID', env['ROS_DOMAIN_ID'])        # the monitor, in this process
     path = str(tmp_path / 'killed.mcap')
     graph = Graph(GraphOptions(initial_positions=START, record=path), env)

@@ -83,8 +83,10 @@ def _try_lock(domain: int):
     return f
 
 
-def lease_domain(domain: Optional[int] = None, network: bool = False) -> DomainLease:
-    """Hold ``domain`` (checked free), or the first free one of :data:`AUTO_DOMAINS`."""
+def lease_domain(domain: Optional[int] = None, network: bool = False,
+                 candidates=AUTO_DOMAINS) -> DomainLease:
+    """Hold ``domain`` (checked free), or the first free one of ``candidates`` (in order;
+    default :data:`AUTO_DOMAINS`)."""
     if domain is not None:
         if not 0 <= domain <= MAX_DOMAIN:
             raise IsolationError(f'domain {domain}: must be in 0..{MAX_DOMAIN}')
@@ -92,7 +94,7 @@ def lease_domain(domain: Optional[int] = None, network: bool = False) -> DomainL
         if lock is None:
             raise IsolationError(f'domain {domain}: another umis run holds it')
         return DomainLease(domain, network, lock)     # asked for: others may be there on purpose
-    for d in AUTO_DOMAINS:
+    for d in candidates:
         lock = _try_lock(d)
         if lock is None:
             continue
@@ -100,7 +102,9 @@ def lease_domain(domain: Optional[int] = None, network: bool = False) -> DomainL
             return DomainLease(d, network, lock)
         fcntl.flock(lock, fcntl.LOCK_UN)
         lock.close()
-    raise IsolationError(f'no free ROS domain in {AUTO_DOMAINS.start}..{AUTO_DOMAINS.stop - 1} '
+    where = (f'{candidates.start}..{candidates.stop - 1}' if isinstance(candidates, range)
+             else ', '.join(map(str, candidates)))
+    raise IsolationError(f'no free ROS domain in {where} '
                          '(every one has a participant or another umis run)')
 
 
