@@ -57,13 +57,15 @@ class HandStartedGraph:
         self.procs = {}
         self.starts = {}
 
-    def start(self, name, params=None):
+    def start(self, name, params=None, remap=()):
+        """``remap``: ``from:=to`` topic remappings (``-r``) of the node."""
         if params is None:
             params = dict(self.RECIPE)[name]
         log = open(os.path.join(self.tmp, f'{name}.log'), 'a')
         self.starts[name] = time.monotonic()
-        self.procs[name] = subprocess.Popen([os.path.join(BIN, name)] + _params(params), env=self.env,
-                                            stdout=log, stderr=subprocess.STDOUT)
+        remaps = [a for rule in remap for a in ('-r', rule)]
+        self.procs[name] = subprocess.Popen([os.path.join(BIN, name)] + _params(params) + remaps,
+                                            env=self.env, stdout=log, stderr=subprocess.STDOUT)
         log.close()
 
     def stop(self, name, sig=signal.SIGINT):
@@ -273,6 +275,40 @@ def test_goals_sent_soon_after_the_trajectory_node_starts_are_never_lost(graph, 
         import warnings
         warnings.warn(f'goals sent soon after a restart that did not succeed: {others}')
     assert time.monotonic() - started < 900
+
+
+def test_a_goal_whose_stream_never_reaches_the_controller_ends_aborted_naming_that(graph, client):
+    """CI once: after a restart, the controller's reader never matched the new trajectory
+    node's publisher (a discovery match missing on one side), and the accepted goal had no end.
+    Here the node's reference topic is remapped away, so the controller gets none of its samples
+    while the node gets the clock and the controller's statuses: the goal ends aborted, saying
+    so, at the controller's first periodic status half a second or more after the start; the
+    arm holds."""
+    graph.stop('trajectory')
+    graph.start('trajectory', remap=['/umis/trajectory/reference:=/umis/nobody_listens/reference'])
+    try:
+        assert client.wait_for_trajectory(60)
+        goal_id = f'unheard-{os.getpid()}'
+        before = dict(client.controller_status)
+        client.send({'goal_id': goal_id, 'joints': NEAR, 'duration': 2.0})
+        ends = ('succeeded', 'aborted', 'stopped', 'rejected')
+        assert client.spin_until(lambda: client.goal_state(goal_id, ends) is not None, 90), \
+            (client.goal_statuses(goal_id), graph.log('trajectory')[-2000:])
+        client.release(goal_id)
+        end = client.goal_state(goal_id, ends)
+        accepted = client.goal_state(goal_id, ('accepted',))
+        assert end['state'] == 'aborted', end
+        assert "the controller did not take this goal's stream" in end['reason'], end
+        start = float(accepted['start_time'])
+        said_at = float(end['reason'].split('its status at t = ')[1].split(' s')[0])
+        assert start + 0.5 <= said_at <= start + 1.6, (start, end['reason'])   # the next periodic status
+        assert client.controller_status.get('mode') == 'holding', client.controller_status
+        assert before.get('mode') == 'holding'
+        assert f'goal {goal_id}: the controller did not take' in graph.log('trajectory')
+    finally:
+        graph.stop('trajectory')
+        graph.start('trajectory')
+        assert client.wait_for_trajectory(60)
 
 
 def test_no_graph_exits_4_naming_the_missing_trajectory_node(tmp_path):
