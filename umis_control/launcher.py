@@ -90,6 +90,26 @@ class Graph:
     def expected_nodes(self) -> list:
         return expected_node_names(self.options)
 
+    def process_of(self, node: str) -> Optional[str]:
+        """The process (its name in :attr:`procs`) that runs node ``node`` of /umis."""
+        if node in self.procs:
+            return node
+        if node.startswith('joint_board_'):
+            return 'joint_boards' if 'joint_boards' in self.procs else 'plant' if 'plant' in self.procs else None
+        return None
+
+    def cpu_seconds(self, name: str) -> float:
+        """CPU time (user + system, s) process ``name`` has used so far (0 if unknown)."""
+        p = self.procs.get(name)
+        if p is None:
+            return 0.0
+        try:
+            with open(f'/proc/{p.pid}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+        except (OSError, ValueError, IndexError):
+            return 0.0
+
     def check_alive(self):
         for name, p in self.procs.items():
             if p.poll() is not None:

@@ -23,6 +23,14 @@ if TYPE_CHECKING:                    # the launcher imports this module
 __all__ = ['Monitor', 'MoveRecord', 'GraphError']
 
 
+# the start-up waits: a process still starting that uses this share of a core over each
+# window is working (a loaded machine: CI once took over 90 s to import a graph's nodes with
+# both cores busy); the waits go on while one does, up to the limit
+STARTUP_BUSY_SHARE = 0.05
+STARTUP_WINDOW = 10.0
+STARTUP_LIMIT = 600.0
+
+
 class GraphError(RuntimeError):
     """The graph could not be started or did not answer; the message says which node."""
 
@@ -188,9 +196,32 @@ class Monitor:
         while time.monotonic() < end:
             spin_once_interruptible(self.executor, min(0.02, max(0.001, end - time.monotonic())))
 
-    def spin_until(self, predicate, timeout: float, graph: Optional[Graph] = None, what: str = ''):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
+    def spin_until(self, predicate, timeout: float, graph: Optional[Graph] = None, what: str = '',
+                   starting=None):
+        """Spin until ``predicate()``, at most ``timeout`` s of wall time, raising GraphError.
+        ``starting``: a callable giving the names of the graph's processes still starting up:
+        while one of them works (STARTUP_BUSY_SHARE of a core over each STARTUP_WINDOW s: it
+        imports, builds its model, joins DDS on a loaded machine), it is slow, not dead, and the
+        wait goes on, up to STARTUP_LIMIT s in all; an idle one counts against ``timeout``."""
+        began = time.monotonic()
+        end = began + timeout
+        window_start, cpu = began, None
+        while True:
+            now = time.monotonic()
+            if now >= end:
+                if starting is None or now - began >= STARTUP_LIMIT:
+                    break
+                names = starting()
+                used = {n: graph.cpu_seconds(n) for n in names}
+                if cpu is not None and now - window_start >= STARTUP_WINDOW and any(
+                        used[n] - cpu.get(n, 0.0) >= STARTUP_BUSY_SHARE * (now - window_start) for n in names):
+                    end = now + STARTUP_WINDOW          # still working: slow, not dead
+                    window_start, cpu = now, used
+                elif cpu is None or now - window_start >= STARTUP_WINDOW:
+                    if cpu is not None:
+                        break                           # idle for a whole window past the limit
+                    window_start, cpu = now, used
+                    end = now + STARTUP_WINDOW
             if predicate():
                 return True
             spin_once_interruptible(self.executor, 0.02)
@@ -198,7 +229,10 @@ class Monitor:
                 graph.check_alive()
         if predicate():
             return True
-        raise GraphError(f'timed out after {timeout:g} s waiting for {what}')
+        waited = time.monotonic() - began
+        raise GraphError(f'timed out after {timeout if cpu is None else waited:.3g} s waiting for {what}'
+                         + (f' (no process of it working for {STARTUP_WINDOW:g} s)'
+                            if starting is not None and waited < STARTUP_LIMIT else ''))
 
     def wait_for_graph(self, graph: Graph, timeout: float = 90.0, hold: float = 0.5):
         """Every node on the graph, sim time running, the controller holding for ``hold`` s
@@ -210,13 +244,15 @@ class Monitor:
             names = {n for n, ns in self.node.get_node_names_and_namespaces() if ns == '/umis'}
             self._missing = expected - names
             return not self._missing
+        def starting():                 # the processes of the nodes not on the graph yet
+            return sorted({graph.process_of(n) for n in self._missing} - {None})
         try:
-            self.spin_until(nodes_up, timeout, graph, 'the nodes to appear')
+            self.spin_until(nodes_up, timeout, graph, 'the nodes to appear', starting)
             # or the trajectory node waits at its gate (latched status): sim time has stopped
             # there, and a sample of the last cycles that reached this node late is not resent
             self.spin_until(lambda: self.last_measured_time >= hold or any(
                 st[1] == 'waiting' for st in self.statuses), timeout, graph,
-                f'the controller to hold for {hold} s of sim time')
+                f'the controller to hold for {hold} s of sim time', lambda: sorted(graph.procs))
         except GraphError as exc:
             raise GraphError(f'{exc} (missing: {sorted(getattr(self, "_missing", []))}; '
                              f'logs in {graph.log_dir})') from None
