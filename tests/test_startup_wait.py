@@ -20,13 +20,17 @@ class _Spinner:
 
 
 class _Graph:
-    """One process, 'plant', that works (1 s of CPU per s) for ``busy_for`` s of wall time."""
+    """One process, 'plant', that works for ``busy_for`` s of wall time: it uses a core
+    (``runnable`` False) or waits for one (no CPU time, found runnable), then sleeps."""
 
-    def __init__(self, busy_for):
-        self.t0, self.busy_for = time.monotonic(), busy_for
+    def __init__(self, busy_for, runnable=False):
+        self.t0, self.busy_for, self.runnable = time.monotonic(), busy_for, runnable
 
-    def cpu_seconds(self, name):
-        return min(time.monotonic() - self.t0, self.busy_for)
+    def cpu_state(self, name):
+        t = time.monotonic() - self.t0
+        if self.runnable:
+            return 0.0, t < self.busy_for
+        return min(t, self.busy_for), t < self.busy_for
 
     def check_alive(self):
         pass
@@ -38,8 +42,9 @@ def short_windows(monkeypatch):
     monkeypatch.setattr(monitor_module, 'STARTUP_LIMIT', 30.0)
 
 
-def test_a_process_that_works_past_the_timeout_is_waited_for(short_windows):
-    graph, t0 = _Graph(busy_for=10.0), time.monotonic()
+@pytest.mark.parametrize('runnable', [False, True], ids=['using a core', 'waiting for a core'])
+def test_a_process_that_works_past_the_timeout_is_waited_for(short_windows, runnable):
+    graph, t0 = _Graph(busy_for=10.0, runnable=runnable), time.monotonic()
     ok = Monitor.spin_until(_Spinner(), lambda: time.monotonic() - t0 > 2.0, 0.5, graph, 'the nodes',
                             starting=lambda: ['plant'])
     assert ok and time.monotonic() - t0 >= 2.0
@@ -51,8 +56,9 @@ def test_without_the_starting_processes_the_timeout_holds(short_windows):
         Monitor.spin_until(_Spinner(), lambda: time.monotonic() - t0 > 2.0, 0.5, graph, 'the nodes')
 
 
-def test_a_process_that_stops_working_ends_the_wait_after_a_window(short_windows):
-    graph, t0 = _Graph(busy_for=1.5), time.monotonic()
+@pytest.mark.parametrize('runnable', [False, True], ids=['using a core', 'waiting for a core'])
+def test_a_process_that_stops_working_ends_the_wait_after_a_window(short_windows, runnable):
+    graph, t0 = _Graph(busy_for=1.5, runnable=runnable), time.monotonic()
     with pytest.raises(GraphError, match=r'the nodes \(no process of it working for 0.3 s\)'):
         Monitor.spin_until(_Spinner(), lambda: False, 0.5, graph, 'the nodes', starting=lambda: ['plant'])
     waited = time.monotonic() - t0
@@ -66,3 +72,11 @@ def test_the_limit_ends_a_wait_on_a_process_that_never_stops_working(monkeypatch
     with pytest.raises(GraphError, match=r'timed out after 1\.[5-9]\d* s|timed out after 2\.\d* s'):
         Monitor.spin_until(_Spinner(), lambda: False, 0.3, graph, 'the nodes', starting=lambda: ['plant'])
     assert time.monotonic() - t0 < 1.5 + 0.2 + 1.0
+
+
+def test_a_process_asleep_from_the_start_ends_the_wait_at_the_timeout(short_windows):
+    # up and waiting, or stuck in a wait: not working, so the wait ends when it was to
+    graph, t0 = _Graph(busy_for=0.0), time.monotonic()
+    with pytest.raises(GraphError, match=r'timed out after 0.5 s waiting for the nodes \(no process'):
+        Monitor.spin_until(_Spinner(), lambda: False, 0.5, graph, 'the nodes', starting=lambda: ['plant'])
+    assert time.monotonic() - t0 < 0.5 + 0.5

@@ -98,17 +98,18 @@ class Graph:
             return 'joint_boards' if 'joint_boards' in self.procs else 'plant' if 'plant' in self.procs else None
         return None
 
-    def cpu_seconds(self, name: str) -> float:
-        """CPU time (user + system, s) process ``name`` has used so far (0 if unknown)."""
+    def cpu_state(self, name: str) -> tuple:
+        """(CPU time used so far (user + system, s), runnable now (running or waiting for a
+        core)) of process ``name``; (0.0, False) if unknown."""
         p = self.procs.get(name)
         if p is None:
-            return 0.0
+            return 0.0, False
         try:
             with open(f'/proc/{p.pid}/stat') as f:
                 fields = f.read().rsplit(')', 1)[1].split()
-            return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+            return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK'), fields[0] == 'R'
         except (OSError, ValueError, IndexError):
-            return 0.0
+            return 0.0, False
 
     def check_alive(self):
         for name, p in self.procs.items():

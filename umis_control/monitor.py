@@ -24,9 +24,11 @@ __all__ = ['Monitor', 'MoveRecord', 'GraphError']
 
 
 # the start-up waits: a process still starting that uses this share of a core over each
-# window is working (a loaded machine: CI once took over 90 s to import a graph's nodes with
-# both cores busy); the waits go on while one does, up to the limit
+# window is working (a loaded machine: a graph's nodes once took over 100 s to import, with
+# both cores busy and another graph running); the waits go on while one does, up to the limit
 STARTUP_BUSY_SHARE = 0.05
+STARTUP_RUNNABLE_SHARE = 0.1     # ... or found runnable in this share of the looks (waiting for
+STARTUP_LOOK = 0.25              # a core: a sleeping node, up and waiting, is not), one per look
 STARTUP_WINDOW = 10.0
 STARTUP_LIMIT = 600.0
 
@@ -200,28 +202,36 @@ class Monitor:
                    starting=None):
         """Spin until ``predicate()``, at most ``timeout`` s of wall time, raising GraphError.
         ``starting``: a callable giving the names of the graph's processes still starting up:
-        while one of them works (STARTUP_BUSY_SHARE of a core over each STARTUP_WINDOW s: it
-        imports, builds its model, joins DDS on a loaded machine), it is slow, not dead, and the
-        wait goes on, up to STARTUP_LIMIT s in all; an idle one counts against ``timeout``."""
+        while one of them works over each STARTUP_WINDOW s (uses STARTUP_BUSY_SHARE of a core,
+        or is found runnable in STARTUP_RUNNABLE_SHARE of the looks: it imports, builds its
+        model, joins DDS, on a loaded machine waiting for a core), it is slow, not dead, and the
+        wait goes on, up to STARTUP_LIMIT s in all; one that sleeps a whole window ends it."""
         began = time.monotonic()
         end = began + timeout
-        window_start, cpu = began, None
+        window = None                   # (start, CPU s per process, looks, runnable looks)
+        next_look, extended = began, False
         while True:
             now = time.monotonic()
-            if now >= end:
-                if starting is None or now - began >= STARTUP_LIMIT:
-                    break
+            if starting is not None and (now >= next_look or now >= end) and now >= end - STARTUP_WINDOW:
+                next_look = now + STARTUP_LOOK
                 names = starting()
-                used = {n: graph.cpu_seconds(n) for n in names}
-                if cpu is not None and now - window_start >= STARTUP_WINDOW and any(
-                        used[n] - cpu.get(n, 0.0) >= STARTUP_BUSY_SHARE * (now - window_start) for n in names):
-                    end = now + STARTUP_WINDOW          # still working: slow, not dead
-                    window_start, cpu = now, used
-                elif cpu is None or now - window_start >= STARTUP_WINDOW:
-                    if cpu is not None:
-                        break                           # idle for a whole window past the limit
-                    window_start, cpu = now, used
-                    end = now + STARTUP_WINDOW
+                states = {n: graph.cpu_state(n) for n in names}
+                if window is None:
+                    window = (now, {n: c for n, (c, _) in states.items()}, 0, dict.fromkeys(names, 0))
+                w_start, cpu, looks, runnable = window
+                looks += 1
+                for n, (_, r) in states.items():
+                    runnable[n] = runnable.get(n, 0) + int(r)
+                window = (w_start, cpu, looks, runnable)
+                if now >= end and now - began < STARTUP_LIMIT:
+                    span = max(now - w_start, STARTUP_LOOK)
+                    if any(c - cpu.get(n, c) >= STARTUP_BUSY_SHARE * span
+                           or runnable.get(n, 0) >= STARTUP_RUNNABLE_SHARE * looks
+                           for n, (c, _) in states.items()):
+                        end = now + STARTUP_WINDOW      # still working: slow, not dead
+                        window, next_look, extended = None, now, True   # the next window at once
+            if now >= end:
+                break
             if predicate():
                 return True
             spin_once_interruptible(self.executor, 0.02)
@@ -230,7 +240,7 @@ class Monitor:
         if predicate():
             return True
         waited = time.monotonic() - began
-        raise GraphError(f'timed out after {timeout if cpu is None else waited:.3g} s waiting for {what}'
+        raise GraphError(f'timed out after {waited if extended else timeout:.3g} s waiting for {what}'
                          + (f' (no process of it working for {STARTUP_WINDOW:g} s)'
                             if starting is not None and waited < STARTUP_LIMIT else ''))
 
