@@ -89,13 +89,16 @@ _test_leases = []          # held until the test that took them ends (module gra
                            # participants' ports keep the domain busy after that)
 
 
-def _test_domain() -> int:
+def _test_domain(hold: bool = True) -> int:
     from umis_msgs_py.isolation import lease_domain
     start = _domain_cursor[0]
     order = TEST_DOMAINS[start:] + TEST_DOMAINS[:start]
     lease = lease_domain(candidates=order)     # free: no lock, no participant on this host
     _domain_cursor[0] = (TEST_DOMAINS.index(lease.domain) + 1) % len(TEST_DOMAINS)
-    _test_leases.append(lease)
+    if hold:
+        _test_leases.append(lease)
+    else:
+        lease.release()
     return lease.domain
 
 
@@ -106,11 +109,12 @@ def _release_test_domains():
         _test_leases.pop().release()
 
 
-def ros_test_env():
+def ros_test_env(hold: bool = True):
     """Environment for a test's ROS processes: a domain of its own (each call: a free one,
-    not used lately in this session), localhost-only discovery."""
+    not used lately in this session), localhost-only discovery. ``hold`` False: its lock is
+    not kept (a ``umis up --domain`` the test starts takes it)."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(_test_domain())
+    env['ROS_DOMAIN_ID'] = str(_test_domain(hold))
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ROS_LOCALHOST_ONLY'] = '1'
     env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'

@@ -25,14 +25,6 @@ NEAR = list(JOINTS_3_91 + [0, 0, 0, 0.02, 0, 0])                 # a small joint
 CLI_TIMEOUT = 240
 
 
-def _free_domain() -> int:
-    from umis_msgs_py.isolation import _port_free, discovery_port
-    for d in range(200, 233):                # the suite's range above umis up's 100..199
-        if _port_free(discovery_port(d)) and _port_free(discovery_port(d, 1)):
-            return d
-    pytest.skip('no free ROS domain in 200..232')
-
-
 def _params(params: dict) -> list:
     from umis_control.launcher import _ros_args
     return _ros_args(params)
@@ -50,8 +42,10 @@ class HandStartedGraph:
     )
 
     def __init__(self, tmp):
-        self.env = ros_test_env()
-        self.env['ROS_DOMAIN_ID'] = str(_free_domain())
+        # a free domain not used lately (with the first free one each time, the serve tests
+        # ran on one, one after the other, and under load the second's launcher once never
+        # discovered some of its nodes); not locked: the serve tests give it to `umis up --domain`
+        self.env = ros_test_env(hold=False)
         self.env.pop('ROS_LOCALHOST_ONLY', None)
         self.tmp = tmp
         self.procs = {}

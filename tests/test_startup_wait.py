@@ -80,3 +80,13 @@ def test_a_process_asleep_from_the_start_ends_the_wait_at_the_timeout(short_wind
     with pytest.raises(GraphError, match=r'timed out after 0.5 s waiting for the nodes \(no process'):
         Monitor.spin_until(_Spinner(), lambda: False, 0.5, graph, 'the nodes', starting=lambda: ['plant'])
     assert time.monotonic() - t0 < 0.5 + 0.5
+
+
+def test_a_process_past_a_start_ups_cpu_time_is_running_not_starting(short_windows, monkeypatch):
+    # it works (a graph running at full speed) but its node is still not seen: a discovery
+    # problem, not a slow start; the wait ends at the timeout
+    monkeypatch.setattr(monitor_module, 'STARTUP_CPU_BUDGET', 0.2)
+    graph, t0 = _Graph(busy_for=100.0), time.monotonic()
+    with pytest.raises(GraphError, match=r'timed out after 0.5 s waiting for the nodes'):
+        Monitor.spin_until(_Spinner(), lambda: False, 0.5, graph, 'the nodes', starting=lambda: ['plant'])
+    assert time.monotonic() - t0 < 0.5 + 0.5

@@ -31,6 +31,9 @@ STARTUP_RUNNABLE_SHARE = 0.1     # ... or found runnable in this share of the lo
 STARTUP_LOOK = 0.25              # a core: a sleeping node, up and waiting, is not), one per look
 STARTUP_WINDOW = 10.0
 STARTUP_LIMIT = 600.0
+# ... and has used less CPU time than a start-up takes, ten times over (a node's start-up is
+# 1-3 s of CPU): one past it runs but is not seen (a discovery problem), it is not slow
+STARTUP_CPU_BUDGET = 30.0
 
 
 class GraphError(RuntimeError):
@@ -204,8 +207,9 @@ class Monitor:
         ``starting``: a callable giving the names of the graph's processes still starting up:
         while one of them works over each STARTUP_WINDOW s (uses STARTUP_BUSY_SHARE of a core,
         or is found runnable in STARTUP_RUNNABLE_SHARE of the looks: it imports, builds its
-        model, joins DDS, on a loaded machine waiting for a core), it is slow, not dead, and the
-        wait goes on, up to STARTUP_LIMIT s in all; one that sleeps a whole window ends it."""
+        model, joins DDS, on a loaded machine waiting for a core) and has not yet used the CPU
+        time a start-up takes (STARTUP_CPU_BUDGET), it is slow, not dead, and the wait goes on,
+        up to STARTUP_LIMIT s in all; one that sleeps a whole window ends it."""
         began = time.monotonic()
         end = began + timeout
         window = None                   # (start, CPU s per process, looks, runnable looks)
@@ -225,8 +229,8 @@ class Monitor:
                 window = (w_start, cpu, looks, runnable)
                 if now >= end and now - began < STARTUP_LIMIT:
                     span = max(now - w_start, STARTUP_LOOK)
-                    if any(c - cpu.get(n, c) >= STARTUP_BUSY_SHARE * span
-                           or runnable.get(n, 0) >= STARTUP_RUNNABLE_SHARE * looks
+                    if any(c < STARTUP_CPU_BUDGET and (c - cpu.get(n, c) >= STARTUP_BUSY_SHARE * span
+                                                       or runnable.get(n, 0) >= STARTUP_RUNNABLE_SHARE * looks)
                            for n, (c, _) in states.items()):
                         end = now + STARTUP_WINDOW      # still working: slow, not dead
                         window, next_look, extended = None, now, True   # the next window at once
