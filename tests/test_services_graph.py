@@ -37,6 +37,11 @@ def test_a_hundred_concurrent_resets_all_get_their_reply():
         fault = node.create_client(Trigger, topics.board_fault_service(2), qos_profile=topics.SERVICE_QOS)
         reset = node.create_client(Trigger, topics.board_reset_service(2), qos_profile=topics.SERVICE_QOS)
         assert fault.wait_for_service(timeout_sec=30) and reset.wait_for_service(timeout_sec=30)
+        # ready here is not matched on the board's side yet: its reply writer waits 100 ms for
+        # this reply reader, then drops the reply (rmw_fastrtps; CI lost the first one so)
+        settle = time.monotonic() + 1.0
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.05)
         future = fault.call_async(Trigger.Request())
         executor.spin_until_future_complete(future, timeout_sec=30)
         assert future.result().success

@@ -19,6 +19,7 @@ __all__ = ['OperatorClient', 'fresh_goal_id', 'graph_environment', 'END_STATES']
 
 END_STATES = ('succeeded', 'aborted', 'stopped', 'rejected')
 CLIENT_PREFIX = 'umis_cli_'          # the client's node name: not a node of the graph
+SERVICE_SETTLE_S = 0.5               # s between a service found ready and the call (trigger)
 
 
 def fresh_goal_id(prefix: str = 'umis') -> str:
@@ -173,6 +174,10 @@ class OperatorClient:
         try:
             if not self.spin_until(client.service_is_ready, timeout):
                 return None
+            # ready on this side is not yet matched on the server's: its reply writer waits
+            # 100 ms for this client's reply reader and then drops the reply (rmw_fastrtps,
+            # ros2/ros2#1253; CI lost one so): the server's side gets time to match first
+            self.spin(SERVICE_SETTLE_S)
             future = client.call_async(Trigger.Request())
             if not self.spin_until(future.done, timeout):
                 return None
