@@ -433,3 +433,29 @@ def test_a_move_the_controller_never_takes_ends_aborted_naming_that(model):
     assert s.move is None
     after = _ticks(s, 41, 60)                                 # the stream goes on with "no move"
     assert not any(isinstance(r, Sample) for r in after) and any(isinstance(r, Idle) for r in after)
+
+
+def test_requests_wait_until_the_reference_publisher_has_matched_every_listed_reader(model):
+    """CI: a restarted node's goal went out before its publisher had matched the controller's
+    reader; the controller got the move from its 92nd sample on (a jump: refused, aborted)."""
+    from umis_control.trajectory.stream import SHARED_STREAM_WAIT_CHECKS
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    s.note_reference_match(0, 2)                              # controller and recorder listed
+    s.take_controller_status(_hold(JOINTS_3_91), 1 * P)
+    s.take_request(_small_joints())
+    assert _statuses(_ticks(s, 2, 40)) == [] and not s.ready
+    s.note_reference_match(1, 2)                              # one of two: still waiting
+    assert _statuses(_ticks(s, 41, 60)) == []
+    s.note_reference_match(2, 2)
+    assert [r.state for r in _statuses(_ticks(s, 61, 62))][:1] == [GoalState.ACCEPTED]
+    # never matched: after the peer checks' bound it goes on, logged
+    s = ReferenceStream(model.description, model, TRAJECTORY_PARAMETERS.validate({}))
+    s.take_controller_status(_hold(JOINTS_3_91), 1 * P)
+    s.take_request(_small_joints())
+    out = []
+    for k in range(SHARED_STREAM_WAIT_CHECKS):
+        assert not s.ready
+        out += s.note_reference_match(0, 0, checked=True) + _ticks(s, 2 + 10 * k, 11 + 10 * k)
+    out += _ticks(s, 300, 302)
+    assert any('matched 0 of the 0' in r.text for r in out if isinstance(r, Log))
+    assert GoalState.ACCEPTED in [r.state for r in _statuses(out)]

@@ -70,6 +70,9 @@ class TrajectoryNode(Node):
     def on_clock(self, msg: Clock):
         if not self.core.ready:           # start-up: is a predecessor's stream still listed?
             self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE)))
+            # ... and has our publisher matched every reader the graph lists on the topic?
+            self.publish(self.core.note_reference_match(self.pub_ref.get_subscription_count(),
+                                                        self.count_subscribers(topics.REFERENCE)))
         self.publish(self.core.take_clock(topics.stamp_to_ns(msg.clock)))
 
     def on_controller_status(self, msg: DiagnosticArray):
@@ -83,6 +86,10 @@ class TrajectoryNode(Node):
                                             for name, topic in PEER_TOPICS.items()}))
         self.publish(self.core.note_reference_publishers(self.count_publishers(topics.REFERENCE),
                                                          checked=True))
+        if not self.core.ready:
+            self.publish(self.core.note_reference_match(self.pub_ref.get_subscription_count(),
+                                                        self.count_subscribers(topics.REFERENCE),
+                                                        checked=True))
 
     def on_joint_goal(self, msg: JointTrajectory):
         def plan(q0):                    # a bad Duration is the goal's rejection, not a crash

@@ -206,6 +206,8 @@ class ReferenceStream:
         self.ready = False                      # requests are acted on (see _graph_ready)
         self.stream_shared = False              # another publisher listed on the reference topic
         self.shared_checks = 0                  # peer checks it has been listed, at start-up
+        self.stream_unmatched = False           # a listed reader not matched by our publisher yet
+        self.unmatched_checks = 0               # peer checks it has been so, at start-up
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -323,6 +325,24 @@ class ReferenceStream:
                                        'requests are acted on now, their moves will be refused')
         return self._flush()
 
+    def note_reference_match(self, matched: int, listed: int, checked: bool = False) -> list:
+        """Start-up: ``matched``, the subscriptions this node's reference publisher has matched;
+        ``listed``, those the graph lists on the topic (the controller's, the recorder's). A
+        sample published before a reader has matched is not delivered to it (the topic is
+        volatile): CI saw a restarted node's move reach the controller from its 92nd sample on
+        (refused as a jump, aborted). Requests wait until every listed subscription has
+        matched (at least one), or for :data:`SHARED_STREAM_WAIT_CHECKS` peer checks (then a
+        move nobody takes ends aborted: :meth:`take_controller_status`)."""
+        self.stream_unmatched = matched < max(1, listed)
+        if not self.stream_unmatched:
+            self.unmatched_checks = 0
+        elif checked and not self.ready:
+            self.unmatched_checks += 1
+            if self.unmatched_checks == SHARED_STREAM_WAIT_CHECKS:
+                self._log(Level.ERROR, f'the reference publisher has matched {matched} of the {listed} '
+                                       'subscriptions listed on its topic: requests are acted on now')
+        return self._flush()
+
     def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory],
                   goal_id: Optional[str] = None) -> list:
         """A goal; ``goal_id`` None: the node makes one (``KIND-N``, the typed goal topics)."""
@@ -397,9 +417,10 @@ class ReferenceStream:
         first: the first time, it waits a few clocks after a status (the burst's end: the newest)."""
         if not self.ready:
             alone = not self.stream_shared or self.shared_checks >= SHARED_STREAM_WAIT_CHECKS
+            matched = not self.stream_unmatched or self.unmatched_checks >= SHARED_STREAM_WAIT_CHECKS
             self.ready = (self.now_ns is not None and self.setpoint is not None
                           and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and alone
-                          and self._history_complete())
+                          and matched and self._history_complete())
         return self.ready
 
     def _history_complete(self) -> bool:
