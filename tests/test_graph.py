@@ -108,7 +108,8 @@ def test_boards_as_six_separate_processes():
     data = run_graph(until=0.3, plant={'friction': False, 'initial_positions': list(q0)},
                      controller=['--efforts', *map(str, G)], separate_boards=True)
     t, q, _ = _plant(data)
-    assert t[-1] >= 0.3
+    # CI once: no plant state at all reached the test controller (cause not known): the log
+    assert len(t) and t[-1] >= 0.3, data['log'][-3000:]
     assert np.max(np.abs(q - q0)) < 1e-4
 
 
