@@ -57,3 +57,36 @@ def test_a_fresh_goal_id_is_valid_and_new_each_time():
     from umis_control.trajectory.goal_request import GOAL_ID_PATTERN
     ids = {fresh_goal_id() for _ in range(100)}
     assert len(ids) == 100 and all(GOAL_ID_PATTERN.fullmatch(i) for i in ids)
+
+
+class _Client:
+    """Stands in for the operator client: each service's answer as given."""
+    domain = 0
+
+    def __init__(self, answers):
+        self.answers = answers
+
+    def trigger(self, service, timeout):
+        return self.answers[service]
+
+    def close(self):
+        pass
+
+
+@pytest.mark.parametrize('answer, code, words', [
+    (None, 4, 'no service /umis/joint_board_5/inject_fault within 10 s'),
+    ((None, 'no reply within 10 s (the request may have been carried out)'), 4,
+     '/umis/joint_board_5/inject_fault: no reply within 10 s'),
+    ((True, 'joint_5: injected fault'), 0, 'ok: joint_5: injected fault'),
+    ((False, 'joint_5: not reset: x'), 1, 'refused: joint_5: not reset: x'),
+])
+def test_a_service_found_but_silent_is_not_reported_missing(monkeypatch, capsys, answer, code, words):
+    """CI once: `umis fault 5` said the service was not found when it may only have lost the
+    reply (std_srvs replies are dropped when the server has not matched the client yet)."""
+    import umis_control.cli_operator as cli_operator
+    monkeypatch.setattr(cli_operator, '_client', lambda args, follow_signals=False: _Client(
+        {'/umis/joint_board_5/inject_fault': answer}))
+    got, out, err = _run(capsys, 'fault', '5', '--wait', '10')
+    assert got == code and words in out, (out, err)
+    if answer is not None and answer[0] is None:
+        assert 'no service' not in out

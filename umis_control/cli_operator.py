@@ -527,15 +527,18 @@ def _trigger(args, service_of, verb: str) -> int:
             service = service_of(axis)
             answer = client.trigger(service, args.wait)
             results[axis] = ({'service': service, 'found': False} if answer is None else
-                             {'service': service, 'found': True, 'success': answer[0], 'message': answer[1]})
+                             {'service': service, 'found': True, 'answered': answer[0] is not None,
+                              'success': bool(answer[0]), 'message': answer[1]})
     finally:
         client.close()
     lines = []
     for axis, r in results.items():
-        lines.append(f"joint_board_{axis}: " + (f"no service {r['service']} within {args.wait:g} s"
-                     if not r['found'] else f"{'ok' if r['success'] else 'refused'}: {r['message']}"))
+        lines.append(f"joint_board_{axis}: " + (
+            f"no service {r['service']} within {args.wait:g} s" if not r['found'] else
+            f"{r['service']}: {r['message']}" if not r['answered'] else
+            f"{'ok' if r['success'] else 'refused'}: {r['message']}"))
     _print(args, {'ros_domain': client.domain, 'results': results}, '\n'.join(lines))
-    if not all(r['found'] for r in results.values()):
+    if not all(r['found'] and r['answered'] for r in results.values()):
         return EXIT_GRAPH
     # a reset of a board that is not in fault changes nothing: not a failure
     done = [r['success'] or (verb == 'reset' and 'not in fault' in r['message']) for r in results.values()]

@@ -168,7 +168,9 @@ class OperatorClient:
 
     # --- services ----------------------------------------------------------------------
     def trigger(self, service: str, timeout: float) -> tuple:
-        """(success, message) of a std_srvs/Trigger call; None if no such service in ``timeout``."""
+        """(success, message) of a std_srvs/Trigger call; None if no such service in ``timeout``;
+        (None, why) if the service was found but no reply came in ``timeout`` (the request may
+        have been carried out: a reply the server could not send is lost, not refused)."""
         from std_srvs.srv import Trigger
         client = self.node.create_client(Trigger, service, qos_profile=self.topics.SERVICE_QOS)
         try:
@@ -180,7 +182,7 @@ class OperatorClient:
             self.spin(SERVICE_SETTLE_S)
             future = client.call_async(Trigger.Request())
             if not self.spin_until(future.done, timeout):
-                return None
+                return None, f'no reply within {timeout:g} s (the request may have been carried out)'
             response = future.result()
             return bool(response.success), response.message
         finally:
