@@ -66,8 +66,8 @@ class _Client:
     def __init__(self, answers):
         self.answers = answers
 
-    def trigger(self, service, timeout):
-        return self.answers[service]
+    def trigger(self, services, timeout):
+        return {s: self.answers[s] for s in services}
 
     def close(self):
         pass

@@ -523,9 +523,10 @@ def _trigger(args, service_of, verb: str) -> int:
     client = _client(args)
     results = {}
     try:
+        answers = client.trigger([service_of(axis) for axis in axes], args.wait)
         for axis in axes:
             service = service_of(axis)
-            answer = client.trigger(service, args.wait)
+            answer = answers[service]
             results[axis] = ({'service': service, 'found': False} if answer is None else
                              {'service': service, 'found': True, 'answered': answer[0] is not None,
                               'success': bool(answer[0]), 'message': answer[1]})

@@ -19,7 +19,7 @@ __all__ = ['OperatorClient', 'fresh_goal_id', 'graph_environment', 'END_STATES']
 
 END_STATES = ('succeeded', 'aborted', 'stopped', 'rejected')
 CLIENT_PREFIX = 'umis_cli_'          # the client's node name: not a node of the graph
-SERVICE_SETTLE_S = 0.5               # s between a service found ready and the call (trigger)
+SERVICE_SETTLE_S = 1.0               # s between the services found ready and the calls (trigger)
 
 
 def fresh_goal_id(prefix: str = 'umis') -> str:
@@ -167,26 +167,37 @@ class OperatorClient:
         return None
 
     # --- services ----------------------------------------------------------------------
-    def trigger(self, service: str, timeout: float) -> tuple:
-        """(success, message) of a std_srvs/Trigger call; None if no such service in ``timeout``;
-        (None, why) if the service was found but no reply came in ``timeout`` (the request may
-        have been carried out: a reply the server could not send is lost, not refused)."""
+    def trigger(self, services, timeout: float) -> dict:
+        """std_srvs/Trigger calls, one per service, made together: for each service (success,
+        message); None if no such service in ``timeout``; (None, why) if it was found but no
+        reply came in ``timeout`` (the request may have been carried out: a reply the server
+        could not send is lost, not refused)."""
         from std_srvs.srv import Trigger
-        client = self.node.create_client(Trigger, service, qos_profile=self.topics.SERVICE_QOS)
+        clients = {s: self.node.create_client(Trigger, s, qos_profile=self.topics.SERVICE_QOS)
+                   for s in services}
         try:
-            if not self.spin_until(client.service_is_ready, timeout):
-                return None
-            # ready on this side is not yet matched on the server's: its reply writer waits
-            # 100 ms for this client's reply reader and then drops the reply (rmw_fastrtps,
-            # ros2/ros2#1253; CI lost one so): the server's side gets time to match first
-            self.spin(SERVICE_SETTLE_S)
-            future = client.call_async(Trigger.Request())
-            if not self.spin_until(future.done, timeout):
-                return None, f'no reply within {timeout:g} s (the request may have been carried out)'
-            response = future.result()
-            return bool(response.success), response.message
+            self.spin_until(lambda: all(c.service_is_ready() for c in clients.values()), timeout)
+            ready = {s: c for s, c in clients.items() if c.service_is_ready()}
+            if ready:
+                # ready on this side is not yet matched on the server's: its reply writer waits
+                # 100 ms for this client's reply reader and then drops the reply (rmw_fastrtps,
+                # ros2/ros2#1253; CI lost some so): the servers' side gets time to match first
+                self.spin(SERVICE_SETTLE_S)
+            futures = {s: c.call_async(Trigger.Request()) for s, c in ready.items()}
+            self.spin_until(lambda: all(f.done() for f in futures.values()), timeout)
+            answers = {}
+            for s in clients:
+                if s not in futures:
+                    answers[s] = None
+                elif not futures[s].done():
+                    answers[s] = (None, f'no reply within {timeout:g} s (the request may have been carried out)')
+                else:
+                    response = futures[s].result()
+                    answers[s] = (bool(response.success), response.message)
+            return answers
         finally:
-            self.node.destroy_client(client)
+            for c in clients.values():
+                self.node.destroy_client(c)
 
     # --- subscriptions -----------------------------------------------------------------
     @staticmethod
