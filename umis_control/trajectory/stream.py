@@ -205,9 +205,8 @@ class ReferenceStream:
         self.clocks_since_status = 0
         self.ready = False                      # requests are acted on (see _graph_ready)
         self.stream_shared = False              # another publisher listed on the reference topic
-        self.shared_checks = 0                  # peer checks it has been listed, at start-up
-        self.stream_unmatched = False           # a listed reader not matched by our publisher yet
-        self.unmatched_checks = 0               # peer checks it has been so, at start-up
+        self.holding_checks = {}                # start-up conditions holding requests back:
+                                                # the peer checks each has held (_hold_requests)
         self._out = []
 
     # --- inputs ------------------------------------------------------------------------
@@ -315,14 +314,10 @@ class ReferenceStream:
         node that really runs: the controller refuses the stream and the goals end aborted,
         naming it)."""
         self.stream_shared = count > 1
-        if not self.stream_shared:
-            self.shared_checks = 0
-        elif checked and not self.ready:
-            self.shared_checks += 1
-            if self.shared_checks == SHARED_STREAM_WAIT_CHECKS:
-                self._log(Level.ERROR, f'{count} publishers on the reference topic (another '
-                                       'trajectory node?): the controller refuses a shared stream; '
-                                       'requests are acted on now, their moves will be refused')
+        self._hold_requests('shared stream', self.stream_shared, checked,
+                            f'{count} publishers on the reference topic (another trajectory node?): '
+                            'the controller refuses a shared stream; requests are acted on now, '
+                            'their moves will be refused')
         return self._flush()
 
     def note_reference_match(self, matched: int, listed: int, checked: bool = False) -> list:
@@ -333,15 +328,23 @@ class ReferenceStream:
         (refused as a jump, aborted). Requests wait until every listed subscription has
         matched (at least one), or for :data:`SHARED_STREAM_WAIT_CHECKS` peer checks (then a
         move nobody takes ends aborted: :meth:`take_controller_status`)."""
-        self.stream_unmatched = matched < max(1, listed)
-        if not self.stream_unmatched:
-            self.unmatched_checks = 0
-        elif checked and not self.ready:
-            self.unmatched_checks += 1
-            if self.unmatched_checks == SHARED_STREAM_WAIT_CHECKS:
-                self._log(Level.ERROR, f'the reference publisher has matched {matched} of the {listed} '
-                                       'subscriptions listed on its topic: requests are acted on now')
+        self._hold_requests('unmatched stream', matched < max(1, listed), checked,
+                            f'the reference publisher has matched {matched} of the {listed} '
+                            'subscriptions listed on its topic: requests are acted on now')
         return self._flush()
+
+    def _hold_requests(self, name: str, holds: bool, checked: bool, giving_up: str):
+        """A start-up condition that holds requests back while it ``holds``, for at most
+        :data:`SHARED_STREAM_WAIT_CHECKS` peer checks (``checked``) in a row; then
+        ``giving_up`` is logged and requests are acted on all the same."""
+        if not holds:
+            self.holding_checks.pop(name, None)
+        elif checked and not self.ready:
+            self.holding_checks[name] = self.holding_checks.get(name, 0) + 1
+            if self.holding_checks[name] == SHARED_STREAM_WAIT_CHECKS:
+                self._log(Level.ERROR, giving_up)
+        else:
+            self.holding_checks.setdefault(name, 0)
 
     def take_goal(self, kind: str, plan: Callable[[np.ndarray], Trajectory],
                   goal_id: Optional[str] = None) -> list:
@@ -416,11 +419,10 @@ class ReferenceStream:
         A node that has just come up takes the controller's latched statuses in a burst, oldest
         first: the first time, it waits a few clocks after a status (the burst's end: the newest)."""
         if not self.ready:
-            alone = not self.stream_shared or self.shared_checks >= SHARED_STREAM_WAIT_CHECKS
-            matched = not self.stream_unmatched or self.unmatched_checks >= SHARED_STREAM_WAIT_CHECKS
+            held = any(n < SHARED_STREAM_WAIT_CHECKS for n in self.holding_checks.values())
             self.ready = (self.now_ns is not None and self.setpoint is not None
-                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and alone
-                          and matched and self._history_complete())
+                          and self.clocks_since_status >= DEFERRED_SETTLE_CLOCKS and not held
+                          and self._history_complete())
         return self.ready
 
     def _history_complete(self) -> bool:
