@@ -36,6 +36,36 @@ STARTUP_LIMIT = 600.0
 STARTUP_CPU_BUDGET = 30.0
 
 
+class _StartupWatch:
+    """One window of looks at the processes still starting (Monitor.spin_until): is one of
+    them working (STARTUP_BUSY_SHARE of a core, or runnable in STARTUP_RUNNABLE_SHARE of the
+    looks) and still within a start-up's CPU time (STARTUP_CPU_BUDGET)?"""
+
+    def __init__(self, now: float):
+        self.start, self.next_look = now, now
+        self.first_cpu, self.last = {}, {}     # name -> CPU s at its first look / (CPU s, runnable)
+        self.looks, self.runnable = 0, collections.Counter()
+
+    def due(self, now: float) -> bool:
+        return now >= self.next_look
+
+    def look(self, now: float, states: dict):
+        """``states``: name -> (CPU s used so far, runnable now)."""
+        self.next_look = now + STARTUP_LOOK
+        self.looks += 1
+        for name, (cpu, runnable) in states.items():
+            self.first_cpu.setdefault(name, cpu)
+            self.runnable[name] += int(runnable)
+        self.last = states
+
+    def working(self, now: float) -> bool:
+        span = max(now - self.start, STARTUP_LOOK)
+        return any(cpu < STARTUP_CPU_BUDGET
+                   and (cpu - self.first_cpu[name] >= STARTUP_BUSY_SHARE * span
+                        or self.runnable[name] >= STARTUP_RUNNABLE_SHARE * self.looks)
+                   for name, (cpu, _) in self.last.items())
+
+
 class GraphError(RuntimeError):
     """The graph could not be started or did not answer; the message says which node."""
 
@@ -212,28 +242,16 @@ class Monitor:
         up to STARTUP_LIMIT s in all; one that sleeps a whole window ends it."""
         began = time.monotonic()
         end = began + timeout
-        window = None                   # (start, CPU s per process, looks, runnable looks)
-        next_look, extended = began, False
+        watch, extended = None, False
         while True:
             now = time.monotonic()
-            if starting is not None and (now >= next_look or now >= end) and now >= end - STARTUP_WINDOW:
-                next_look = now + STARTUP_LOOK
-                names = starting()
-                states = {n: graph.cpu_state(n) for n in names}
-                if window is None:
-                    window = (now, {n: c for n, (c, _) in states.items()}, 0, dict.fromkeys(names, 0))
-                w_start, cpu, looks, runnable = window
-                looks += 1
-                for n, (_, r) in states.items():
-                    runnable[n] = runnable.get(n, 0) + int(r)
-                window = (w_start, cpu, looks, runnable)
-                if now >= end and now - began < STARTUP_LIMIT:
-                    span = max(now - w_start, STARTUP_LOOK)
-                    if any(c < STARTUP_CPU_BUDGET and (c - cpu.get(n, c) >= STARTUP_BUSY_SHARE * span
-                                                       or runnable.get(n, 0) >= STARTUP_RUNNABLE_SHARE * looks)
-                           for n, (c, _) in states.items()):
-                        end = now + STARTUP_WINDOW      # still working: slow, not dead
-                        window, next_look, extended = None, now, True   # the next window at once
+            if starting is not None and now >= end - STARTUP_WINDOW:
+                watch = watch or _StartupWatch(now)
+                if watch.due(now) or now >= end:
+                    watch.look(now, {n: graph.cpu_state(n) for n in starting()})
+                if now >= end and now - began < STARTUP_LIMIT and watch.working(now):
+                    end = now + STARTUP_WINDOW          # still working: slow, not dead
+                    watch, extended = _StartupWatch(now), True
             if now >= end:
                 break
             if predicate():
